@@ -368,11 +368,13 @@ def main() -> int:
         for rate in args.rates:
             r = bench.run(rate, args.seconds, pids)
             r["suite_inputs"] = {k: v for k, v in bench.diag.items() if k.endswith("received")}
+            r["suite_gc"] = {k: v for k, v in bench.diag.items() if "/gc " in k}
             results["runs"].append(r)
             print(
                 table([r]).splitlines()[-1],
                 f"bench CPU {r['bench_cpu_percent']:.0f}%, "
-                f"late ticks {r['ticks_late']}, suite received {r['suite_inputs']}",
+                f"late ticks {r['ticks_late']}, suite received {r['suite_inputs']}, "
+                f"{r['suite_gc']}",
                 flush=True,
             )
             if r["dropped"] == 0 and (r["p99_ms"] or 1e9) <= args.p99_ms:
@@ -383,6 +385,7 @@ def main() -> int:
             soak = bench.run(rate, args.soak, pids, sample_every=30.0)
             rss = np.array(soak["rss_mb"])
             soak["rss_slope_mb_per_min"] = float(np.polyfit(rss[:, 0], rss[:, 1], 1)[0] * 60)
+            soak["suite_gc"] = {k: v for k, v in bench.diag.items() if "/gc " in k}
             results["soak"] = soak
             print(f"\nsoak at {rate:.0f} Hz for {args.soak:.0f} s:")
             print(table([soak]))
@@ -390,6 +393,7 @@ def main() -> int:
                 f"RSS slope {soak['rss_slope_mb_per_min']:.3f} MB/min; samples "
                 + ", ".join(f"{t:.0f}s:{m:.1f}" for t, m in soak["rss_mb"])
             )
+            print(f"suite garbage collector: {soak['suite_gc']}")
     finally:
         bench.node.destroy_node()
         rclpy.shutdown(context=context)

@@ -1,19 +1,18 @@
 """Joint states (q, qd, qdd and variances) from measured angles.
 
-Live and offline share :class:`KalmanBank`: a filterpy Kalman filter per coordinate (run as one
-block-diagonal system) with a constant-acceleration state and continuous white-jerk process
-noise. Offline, its estimates may be refined by the Rauch-Tung-Striebel smoother (same filters,
-run backwards) or replaced by a zero-lag Butterworth low-pass with spline derivatives, as gait
-labs do (OpenSim's ID tool commonly low-passes coordinates at 6 Hz).
+Live and offline share :class:`KalmanBank`: a Kalman filter per coordinate (filterpy's
+equations, run for all coordinates at once) with a constant-acceleration state and continuous
+white-jerk process noise. Offline, its estimates may be refined by the Rauch-Tung-Striebel
+smoother (same filters, run backwards) or replaced by a zero-lag Butterworth low-pass with
+spline derivatives, as gait labs do (OpenSim's ID tool commonly low-passes coordinates at 6 Hz).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
-from filterpy.kalman import KalmanFilter, predict, update
+from filterpy.kalman import KalmanFilter
 from scipy.interpolate import make_interp_spline
 from scipy.signal import butter, filtfilt
 
@@ -65,31 +64,28 @@ class Estimate:
     var_qdd: np.ndarray
 
 
+_Q_COEF = np.array([[1 / 20, 1 / 8, 1 / 6], [1 / 8, 1 / 3, 1 / 2], [1 / 6, 1 / 2, 1.0]])
+_Q_POW = np.array([[5.0, 4.0, 3.0], [4.0, 3.0, 2.0], [3.0, 2.0, 1.0]])
+
+
 def _white_jerk_q(dt: float, psd: float) -> np.ndarray:
     """The white-jerk process noise of one coordinate: filterpy's
-    ``Q_continuous_white_noise(dim=3, dt, psd)``, the same expression without its
-    ``block_diag`` (about 40 us a call; live stamps jitter, so every step has a new ``dt``).
+    ``Q_continuous_white_noise(dim=3, dt, psd)`` without its ``block_diag`` (about 40 us a
+    call; live stamps jitter, so every step has a new ``dt``).
     """
-    return (
-        np.array(
-            [
-                [(dt**5) / 20.0, (dt**4) / 8.0, (dt**3) / 6.0],
-                [(dt**4) / 8.0, (dt**3) / 3.0, (dt**2) / 2.0],
-                [(dt**3) / 6.0, (dt**2) / 2.0, dt],
-            ]
-        )
-        * psd
-    )
+    return _Q_COEF * np.power(dt, _Q_POW) * psd
 
 
 @dataclass
 class KalmanBank:
     """A constant-acceleration Kalman filter per coordinate; ``step`` is the live step.
 
-    The coordinates are independent, so the bank runs as one block-diagonal system through
-    filterpy's ``predict``/``update`` (a 3x3 block per coordinate; coordinates not yet
-    started are left out, a missing measurement drops its row of ``H`` and ``R``): the same
-    numbers as one ``KalmanFilter`` per coordinate, at a tenth of the Python cost.
+    The coordinates are independent and each measures its position only, so the bank runs
+    every coordinate's 3x3 filter at once as stacked arrays: filterpy's ``predict`` and its
+    Joseph-form ``update`` with a scalar innovation, written for a stack (filterpy has no
+    batched form; ``tests/exo_sensors/test_joint_filter.py`` checks the numbers against one
+    filterpy ``KalmanFilter`` per coordinate to 1e-12). Coordinates not yet started are left
+    out; a missing measurement leaves its coordinate predicted only.
     """
 
     names: tuple[str, ...]
@@ -102,51 +98,34 @@ class KalmanBank:
     )
 
     def __post_init__(self) -> None:
-        """Allocate the block-diagonal state (coordinates unstarted until their sample)."""
+        """Allocate the stacked state (coordinates unstarted until their sample)."""
         n = len(self.names)
         self.scales = np.ones(n) if self.scales is None else np.asarray(self.scales, float)
         self._r = (self.settings.noise_std * self.scales) ** 2  # measurement variances
-        self._x = np.full((3 * n, 1), np.nan)
-        self._p = np.kron(np.eye(n), np.eye(3))  # KalmanFilter's initial P, per block
-        blocks = np.arange(n)[:, None, None] * 3
-        self._rows = (blocks + np.arange(3)[None, :, None]).repeat(3, 2)  # (n, 3, 3)
-        self._cols = self._rows.transpose(0, 2, 1)
-        self._q_scale = (self.scales**2)[:, None, None]
+        self._x = np.full((n, 3), np.nan)
+        self._p = np.tile(np.eye(3), (n, 1, 1))  # KalmanFilter's initial P
+        self._q_scale = (self.scales**2 * self.settings.jerk_psd)[:, None, None]
+        self._eye = np.tile(np.eye(3), (n, 1, 1))
         self._started = np.zeros(n, bool)
         self._all_started = False
-        self._layouts: dict[bytes, tuple[Any, ...]] = {}
-
-    def _layout(self, run: np.ndarray, finite: np.ndarray) -> tuple[Any, ...]:
-        """For the running coordinates ``run`` and measured ones ``finite``: their state rows,
-        the flat positions of their 3x3 blocks in the reduced system, and ``H``, ``R`` and
-        the measured coordinates (``H`` None: nothing to fuse).
-        """
-        idx = np.flatnonzero(run)
-        s = (3 * idx[:, None] + np.arange(3)).ravel()
-        local = np.arange(len(idx))[:, None, None] * 3
-        rows = (local + np.arange(3)[None, :, None]).repeat(3, 2)
-        flat = (rows * len(s) + rows.transpose(0, 2, 1)).ravel()
-        seen = finite[idx]
-        if not seen.any():
-            return s, flat, None, None, None
-        h = np.zeros((int(seen.sum()), len(s)))
-        h[np.arange(h.shape[0]), 3 * np.flatnonzero(seen)] = 1.0
-        m = idx[seen]
-        return s, flat, h, np.diag(self._r[m]), m
 
     def _start(self, z: np.ndarray, new: np.ndarray) -> None:
         """Start the coordinates ``new`` from their first sample (position, zero rates)."""
         for i in np.flatnonzero(new):
-            self._x[3 * i : 3 * i + 3, 0] = (z[i], 0.0, 0.0)
-            self._p[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] = (
-                np.diag([self._r[i], 1e2, 1e4]) * self.scales[i] ** 2  # type: ignore[index]
-            )
+            self._x[i] = (z[i], 0.0, 0.0)
+            self._p[i] = np.diag([self._r[i], 1e2, 1e4]) * self.scales[i] ** 2  # type: ignore[index]
         self._started |= new
         self._all_started = bool(self._started.all())
 
-    def _blocks(self, a: np.ndarray) -> np.ndarray:
-        """The (n, 3, 3) diagonal blocks of a (3n, 3n) matrix (a copy)."""
-        return a[self._rows, self._cols]
+    def _update(self, x: np.ndarray, p: np.ndarray, y: np.ndarray, r: np.ndarray) -> None:
+        """Joseph-form update in place of stacked states ``x`` (m, 3) and covariances ``p``
+        (m, 3, 3) with position innovations ``y`` (m,) of variances ``r`` (m,).
+        """
+        k = p[:, :, 0] / (p[:, 0, 0] + r)[:, None]  # gain P H^T S^-1
+        x += k * y[:, None]
+        a = self._eye[: len(p)].copy()
+        a[:, :, 0] -= k  # I - K H
+        p[:] = a @ p @ a.transpose(0, 2, 1) + r[:, None, None] * (k[:, :, None] * k[:, None, :])
 
     def step(self, t: float, z: np.ndarray) -> Estimate:
         """Advance to time ``t`` (s, strictly increasing) and fuse measurement ``z`` (NaN =
@@ -156,47 +135,40 @@ class KalmanBank:
             raise ValueError(f"stamp {t} is not after the previous one {self._t}")
         dt = 0.0 if self._t is None else t - self._t
         self._t = t
-        n = len(self.names)
         z = np.asarray(z, float)
         finite = np.isfinite(z)
         run = self._started.copy()  # predicted (and updated) this step
         all_run = self._all_started
-        new = None if all_run else ~run & finite  # started this step from their first sample
-        half_dt2 = 0.5 * dt * dt
-        q_blocks = _white_jerk_q(dt, self.settings.jerk_psd)[None] * self._q_scale
-        if all_run or run.any():
-            key = run.tobytes() + finite.tobytes()
-            if key not in self._layouts:
-                self._layouts[key] = self._layout(run, finite)
-            s, flat, h, r, m = self._layouts[key]
-            k = len(s)
-            big_f = np.eye(k)
-            big_f.flat[flat[1::9]] = dt  # the (0, 1) and (1, 2) entries of each block
-            big_f.flat[flat[5::9]] = dt
-            big_f.flat[flat[2::9]] = half_dt2
-            big_q = np.zeros((k, k))
-            big_q.flat[flat] = (q_blocks if all_run else q_blocks[run]).ravel()
-            whole = k == 3 * n
-            x, p = (self._x, self._p) if whole else (self._x[s], self._p[np.ix_(s, s)])
-            x, p = predict(x, p, big_f, big_q)
-            if h is not None:
-                x, p = update(x, p, z[m].reshape(-1, 1), r, h)
-            if whole:
-                self._x, self._p = x, p
-            else:
-                self._x[s] = x
-                self._p[np.ix_(s, s)] = p
-        if new is not None:
-            self._start(z, new)
-        out = np.vstack((self._x.reshape(n, 3).T, np.diagonal(self._p).reshape(n, 3).T))
+        f = np.array([[1.0, dt, 0.5 * dt * dt], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
+        q = _white_jerk_q(dt, 1.0)[None] * self._q_scale
+        if all_run:
+            self._x = self._x @ f.T
+            self._p = f @ self._p @ f.T + q
+            if finite.all():
+                self._update(self._x, self._p, z - self._x[:, 0], self._r)
+            elif finite.any():
+                self._update_some(finite, z)
+        elif run.any():
+            self._x[run] = self._x[run] @ f.T
+            self._p[run] = f @ self._p[run] @ f.T + q[run]
+            if (upd := run & finite).any():
+                self._update_some(upd, z)
+        if not all_run:
+            self._start(z, ~run & finite)
+        out = np.vstack((self._x.T, np.diagonal(self._p, axis1=1, axis2=2).T))
+        if self.keep_history:
+            fs = np.where(run[:, None, None], f, np.eye(3))
+            qs = np.where(run[:, None, None], q, 0.0)
+            self._history.append((self._x[:, :, None].copy(), self._p.copy(), fs, qs))
         if not self._all_started:
             out[:, ~self._started] = np.nan
-        if self.keep_history:
-            f = np.array([[1.0, dt, half_dt2], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
-            fs = np.where(run[:, None, None], f, np.eye(3))
-            qs = np.where(run[:, None, None], q_blocks, 0.0)
-            self._history.append((self._x.reshape(n, 3, 1).copy(), self._blocks(self._p), fs, qs))
         return Estimate(t, out[0], out[1], out[2], out[3], out[4], out[5])
+
+    def _update_some(self, sel: np.ndarray, z: np.ndarray) -> None:
+        """Update the coordinates ``sel`` only."""
+        x, p = self._x[sel], self._p[sel]
+        self._update(x, p, z[sel] - x[:, 0], self._r[sel])
+        self._x[sel], self._p[sel] = x, p
 
     def smooth(self) -> tuple[np.ndarray, np.ndarray]:
         """RTS smoothing of the kept history: (states (T, n, 3), variances (T, n, 3))."""

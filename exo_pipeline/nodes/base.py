@@ -27,7 +27,7 @@ from rclpy.qos import (
 
 from exo_msgs_py import topics
 from exo_pipeline.config import PipelineConfig, parse_config
-from exo_pipeline.nodes import params
+from exo_pipeline.nodes import gc_pauses, params
 from exo_pipeline.nodes.diagnostics import InputMonitor, status
 from exo_pipeline.steps import InputStats
 
@@ -174,6 +174,8 @@ class ExoNode(Node):
         """Publish (and return) this node's inputs and health statuses."""
         level, message, values = self.monitor.report(time.monotonic())
         h_level, h_message, h_values = self.health()
+        if gc_pauses.PROCESS.installed:
+            h_values = [*h_values, *gc_pauses.PROCESS.values()]
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
         name = self.get_name()

@@ -18,6 +18,7 @@ from typing import Any
 from exo_pipeline.nodes.actuator_sizing_node import ActuatorSizingNode
 from exo_pipeline.nodes.base import ExoNode
 from exo_pipeline.nodes.gait_phase_node import GaitPhaseNode
+from exo_pipeline.nodes.gc_pauses import freeze_startup
 from exo_pipeline.nodes.inverse_dynamics_node import InverseDynamicsNode
 from exo_pipeline.nodes.joint_state_node import JointStateNode
 
@@ -170,10 +171,14 @@ def run(
     suite = None
     try:
         suite = Suite(config, context, executor, direct, only)
+        frozen = freeze_startup()
         old = install_signal_handlers(suite.stop)
         try:
             names = ", ".join(n.get_name() for n in suite.nodes)
-            suite.nodes[0].get_logger().info(f"exo suite running: {names} ({executor} executor)")
+            suite.nodes[0].get_logger().info(
+                f"exo suite running: {names} ({executor} executor; {frozen} start-up objects "
+                "frozen out of the garbage collector)"
+            )
             if on_ready:
                 on_ready(suite)
             suite.spin(duration)
