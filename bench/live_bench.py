@@ -55,6 +55,8 @@ from sensor_msgs.msg import Imu, JointState  # noqa: E402
 from exo_msgs_py import topics  # noqa: E402
 from exo_msgs_py.typestore import get_typestore  # noqa: E402
 from exo_pipeline.nodes.base import output_qos, sensor_qos  # noqa: E402
+from exo_pipeline.nodes.gc_pauses import PROCESS as BENCH_GC  # noqa: E402
+from exo_pipeline.nodes.gc_pauses import freeze_startup  # noqa: E402
 from exo_pipeline.nodes.play import read_raw  # noqa: E402
 
 IMUS = ("pelvis", "thigh_r", "shank_r", "thigh_l")
@@ -95,6 +97,20 @@ def stamped(raw: bytes, ns: int) -> bytes:
     b = bytearray(raw)
     STAMP.pack_into(b, 4, *divmod(ns, 1_000_000_000))
     return bytes(b)
+
+
+def udp_rcvbuf_errors() -> int | None:
+    """The kernel's count of UDP datagrams dropped for a full socket receive buffer (all
+    sockets of the machine; None where ``/proc/net/snmp`` has no such field).
+    """
+    try:
+        lines = [ln.split() for ln in Path("/proc/net/snmp").read_text().splitlines()]
+    except OSError:
+        return None
+    udp = [ln for ln in lines if ln and ln[0] == "Udp:"]
+    if len(udp) < 2 or "RcvbufErrors" not in udp[0]:
+        return None
+    return int(udp[1][udp[0].index("RcvbufErrors")])
 
 
 def proc_cpu_seconds(pids: list[int]) -> float:
@@ -184,6 +200,7 @@ class Bench:
         cycles = {k: len(v) for k, v in self.tpl.items()}
         cpu0, wall0 = proc_cpu_seconds(pids), time.monotonic()
         my_cpu0 = time.process_time()
+        rcvbuf0 = udp_rcvbuf_errors()
         rss = [(0.0, proc_rss_mb(pids))]
         late = 0
         start = time.monotonic() + 0.01
@@ -205,6 +222,7 @@ class Bench:
         wall = time.monotonic() - wall0
         cpu = proc_cpu_seconds(pids) - cpu0
         rss.append((seconds, proc_rss_mb(pids)))
+        rcvbuf1 = udp_rcvbuf_errors()
         lat = np.array(self.latency) * 1e3
         return {
             "load_avg_1min_end": os.getloadavg()[0],
@@ -222,6 +240,8 @@ class Bench:
             "suite_cpu_percent": 100 * cpu / wall,
             "bench_cpu_percent": 100 * (time.process_time() - my_cpu0) / wall,
             "ticks_late": late,
+            "bench_gc": dict(BENCH_GC.values()),
+            "udp_rcvbuf_errors": None if rcvbuf0 is None else rcvbuf1 - rcvbuf0,
             "rss_mb": rss,
         }
 
@@ -349,6 +369,7 @@ def main() -> int:
     context = Context()
     rclpy.init(context=context)
     bench = Bench(context)
+    freeze_startup()  # the load generator's own collections must not stall its ticks
     results: dict = {
         "executor": args.executor,
         "hop": args.hop,
@@ -373,7 +394,8 @@ def main() -> int:
             print(
                 table([r]).splitlines()[-1],
                 f"bench CPU {r['bench_cpu_percent']:.0f}%, "
-                f"late ticks {r['ticks_late']}, suite received {r['suite_inputs']}, "
+                f"late ticks {r['ticks_late']}, bench {r['bench_gc']}, UDP receive-buffer drops "
+                f"{r['udp_rcvbuf_errors']}, suite received {r['suite_inputs']}, "
                 f"{r['suite_gc']}",
                 flush=True,
             )

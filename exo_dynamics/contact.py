@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -58,6 +59,11 @@ class Plate:
         rot = Rotation.from_euler("xyz", rpy).as_matrix()
         return cls(name, position, rot, float(cfg.get("surface", 0.0)), foot, threshold)  # type: ignore[arg-type]
 
+    @cached_property
+    def axis_aligned(self) -> bool:
+        """Plate axes are the world axes (the rotation is exactly the identity)."""
+        return bool(np.array_equal(self.rotation, np.eye(3)))
+
 
 @dataclass(frozen=True)
 class FootLoad:
@@ -94,16 +100,29 @@ def plate_load(plate: Plate, force: np.ndarray, moment: np.ndarray) -> GroundLoa
     """Express a plate's wrench (on the body, about the plate origin, plate frame) in world.
 
     Returns None when the force normal to the plate is not positive or under the threshold.
+    An axis-aligned plate (the usual case) is computed on floats, the same arithmetic without
+    the rotation (multiplying by an exact identity changes no finite value).
     """
-    fz = float(force[2])
+    fx, fy, fz = np.asarray(force[:3], float).tolist()
+    mx, my, mz = np.asarray(moment[:3], float).tolist()
     if fz <= 0.0 or fz < plate.threshold:
         return None
     d = plate.surface
-    cop_plate = np.array([(d * force[0] - moment[1]) / fz, (moment[0] + d * force[1]) / fz, d])
-    rot = plate.rotation
-    f_w = rot @ force
-    m_w = rot @ moment + _cross(plate.position, f_w)
-    return GroundLoad(plate.name, f_w, m_w, plate.position + rot @ cop_plate)
+    cx, cy = (d * fx - my) / fz, (mx + d * fy) / fz
+    if plate.axis_aligned:
+        px, py, pz = plate.position.tolist()
+        return GroundLoad(
+            plate.name,
+            np.array((fx, fy, fz)),
+            np.array(
+                (mx + (py * fz - pz * fy), my + (pz * fx - px * fz), mz + (px * fy - py * fx))
+            ),
+            np.array((px + cx, py + cy, pz + d)),
+        )
+    # force, moment and COP (rows) rotated to world in one product
+    f_w, m_w, cop_w = np.array(((fx, fy, fz), (mx, my, mz), (cx, cy, d))) @ plate.rotation.T
+    m_w += _cross(plate.position, f_w)
+    return GroundLoad(plate.name, f_w, m_w, plate.position + cop_w)
 
 
 def assign_foot(

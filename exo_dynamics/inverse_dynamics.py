@@ -78,13 +78,16 @@ class InverseDynamics:
         return {foot: _sum_loads(ls) for foot, ls in per_foot.items()}
 
     def _feet(self, q_pin: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """Heel and toe positions of each foot (joint placements, then only those 4 frames:
+        half the cost of every frame's placement read through ``data.oMf``).
+        """
         model, data = self.biped.model, self.biped.data
-        pin.framesForwardKinematics(model, data, q_pin)
+        pin.forwardKinematics(model, data, q_pin)
         fr = self.biped.frame
         return {
-            foot: (
-                data.oMf[fr[f"heel_{foot[-1]}"]].translation.copy(),
-                data.oMf[fr[f"toe_{foot[-1]}"]].translation.copy(),
+            foot: tuple(
+                pin.updateFramePlacement(model, data, fr[f"{end}_{foot[-1]}"]).translation.copy()
+                for end in ("heel", "toe")
             )
             for foot in FEET
         }

@@ -219,14 +219,18 @@ class JointStateNode(ExoNode):
         if not np.isfinite(est.q).all():
             self.non_finite += 1
         sec, nanosec = stamp.sec, stamp.nanosec
-        self.pub_states.publish(
-            self._states_cdr.encode(sec, nanosec, est.q, est.qd, self._no_effort)
-        )
-        self.pub_estimate.publish(
-            self._estimate_cdr.encode(
-                sec, nanosec, est.q, est.qd, est.qdd, est.var_q, est.var_qd, est.var_qdd
+        # Encoded and written only for a matched reader (1 us to ask, about 10 us saved each):
+        # with volatile durability a sample written with no reader reaches no one.
+        if self.pub_states.get_subscription_count():
+            self.pub_states.publish(
+                self._states_cdr.encode(sec, nanosec, est.q, est.qd, self._no_effort)
             )
-        )
+        if self.pub_estimate.get_subscription_count():
+            self.pub_estimate.publish(
+                self._estimate_cdr.encode(
+                    sec, nanosec, est.q, est.qd, est.qdd, est.var_q, est.var_qd, est.var_qdd
+                )
+            )
         if self.in_process is not None:
             self.in_process(est, stamp)
 
