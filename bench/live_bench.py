@@ -40,9 +40,8 @@ import yaml
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from exo_msgs_py.dds import configure_loopback  # noqa: E402
+from exo_msgs_py.dds import SHM_PROFILE, configure_loopback  # noqa: E402
 
-configure_loopback()
 os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(101, 200)))
 
 import rclpy  # noqa: E402
@@ -247,7 +246,7 @@ class Bench:
 
 
 def start_suite(
-    executor: str, hop: str = "direct", nodes: str | None = None
+    executor: str, hop: str = "direct", nodes: str | None = None, network: str = "loopback"
 ) -> tuple[subprocess.Popen, Path]:
     """``exo run`` on a Kalman copy of the demo config, IMUs monitored, the inverse-dynamics
     node logging (publish time, stamp) of every torque to ``<tmp>/latency.bin``.
@@ -269,6 +268,8 @@ def start_suite(
         executor,
         "--hop",
         hop,
+        "--network",
+        network,
         *(["--nodes", nodes] if nodes else []),
         "--ros-args",
         "-p",
@@ -354,13 +355,24 @@ def main() -> int:
         action="store_true",
         help="pin suite process k to CPU k (os.sched_setaffinity); the bench is not pinned",
     )
+    ap.add_argument(
+        "--shm",
+        action="store_true",
+        help="bench and suite on config/fastdds_localhost_shm.xml (shared memory + loopback "
+        "UDP) instead of the loopback-only UDP profile",
+    )
     ap.add_argument("--out", help="write the results as JSON here")
     args = ap.parse_args()
+    # before rclpy.init (Fast DDS reads the profile then); the suite gets --network to match
+    profile = configure_loopback(profile=SHM_PROFILE if args.shm else None)
+    network = "shm" if args.shm else "loopback"
     if args.processes == 2:
         args.hop, args.nodes = "dds", "joint_state,inverse_dynamics"
-        started = [start_suite(args.executor, "dds", n) for n in args.nodes.split(",")]
+        started = [
+            start_suite(args.executor, "dds", n, network) for n in args.nodes.split(",")
+        ]
     else:
-        started = [start_suite(args.executor, args.hop, args.nodes)]
+        started = [start_suite(args.executor, args.hop, args.nodes, network)]
     procs = [p for p, _ in started]
     pids = [p.pid for p in procs]
     if args.pin:
@@ -376,6 +388,7 @@ def main() -> int:
         "nodes": args.nodes or "all",
         "processes": args.processes,
         "pinned": args.pin,
+        "dds_profile": profile.name,
         "runs": [],
         "soak": None,
         "cpus": os.cpu_count(),

@@ -15,6 +15,8 @@ OVERRIDE_ENV = "EXO_FASTDDS_PROFILE"
 """Environment variable that may name another profile file to use instead of the bundled one."""
 
 _BUNDLED = Path(__file__).resolve().parent.parent / "config" / "fastdds_localhost.xml"
+SHM_PROFILE = _BUNDLED.with_name("fastdds_localhost_shm.xml")
+"""The loopback profile plus shared memory (host-only too): for live runs at high rates."""
 
 
 class DdsConfigError(RuntimeError):

@@ -19,10 +19,10 @@ from exo_pipeline.bagio import BagError
 
 
 def _network(args: argparse.Namespace) -> None:
-    if args.network == "loopback":
-        from exo_msgs_py.dds import configure_loopback
+    if args.network in ("loopback", "shm"):
+        from exo_msgs_py.dds import SHM_PROFILE, configure_loopback
 
-        configure_loopback()
+        configure_loopback(profile=SHM_PROFILE if args.network == "shm" else None)
 
 
 def _init(ros_args: list[str] | None = None) -> Any:
@@ -127,9 +127,11 @@ def cmd_record(args: argparse.Namespace) -> int:
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--network",
-        choices=("loopback", "system"),
+        choices=("loopback", "shm", "system"),
         default="loopback",
-        help="DDS on 127.0.0.1 only (default) or the environment's own DDS settings",
+        help="DDS on 127.0.0.1 only (default); shm: the same plus shared memory between "
+        "processes of this host (config/fastdds_localhost_shm.xml, for 1 kHz); system: the "
+        "environment's own DDS settings",
     )
 
 

@@ -1,0 +1,154 @@
+"""The host-only shared-memory profile (``config/fastdds_localhost_shm.xml``, ``--network
+shm``): its transports, and that data between two processes then goes through shared memory
+while the receiver's RTPS ports stay on 127.0.0.1.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import subprocess
+import sys
+import textwrap
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+
+from exo_msgs_py import dds
+
+NS = {"f": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
+N = 2000
+
+PEER = textwrap.dedent(
+    """
+    import sys, time
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import String
+    from exo_msgs_py.dds import configure_loopback
+    from pathlib import Path
+    configure_loopback(profile=Path(sys.argv[2]))
+    role, n = sys.argv[1], int(sys.argv[3])
+    ctx = Context(); rclpy.init(context=ctx)
+    node = rclpy.create_node("exo_shm_" + role, context=ctx)
+    ex = SingleThreadedExecutor(context=ctx); ex.add_node(node)
+    qos = QoSProfile(depth=n, reliability=ReliabilityPolicy.BEST_EFFORT)
+    if role == "sub":
+        got = []
+        node.create_subscription(String, "/test/shm", got.append, qos)
+        end = time.monotonic() + 30
+        while len(got) < n and time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.1)
+        import os
+        links = []
+        for f in os.listdir("/proc/self/fd"):
+            try:
+                links.append(os.readlink(f"/proc/self/fd/{f}"))
+            except OSError:  # the listing's own descriptor, closed by now
+                pass
+        inodes = {ln[8:-1] for ln in links if ln.startswith("socket:[")}
+        fixed = set()  # (address, port) of this process's UDP sockets on RTPS ports
+        for line in Path("/proc/net/udp").read_text().splitlines()[1:]:
+            fields = line.split()
+            address, port = fields[1].split(":")
+            if fields[9] in inodes and int(port, 16) < 32768:
+                fixed.add(address)
+        print("received", len(got), ",".join(sorted(fixed)), flush=True)
+    else:
+        pub = node.create_publisher(String, "/test/shm", qos)
+        end = time.monotonic() + 30
+        while not pub.get_subscription_count() and time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.05)
+        time.sleep(1.0)  # let discovery settle before the counted burst
+        print("start", flush=True)
+        sys.stdin.readline()
+        msg = String(data="x" * 200)
+        for _ in range(n):
+            pub.publish(msg)
+            time.sleep(0.0002)
+        time.sleep(0.2)
+        print("done", flush=True)
+        sys.stdin.readline()
+    rclpy.shutdown(context=ctx)
+    """
+)
+
+
+def _udp_in_datagrams() -> int:
+    lines = [ln.split() for ln in Path("/proc/net/snmp").read_text().splitlines()]
+    head, values = (ln for ln in lines if ln and ln[0] == "Udp:")
+    return int(values[head.index("InDatagrams")])
+
+
+def _exchange(profile: Path) -> tuple[int, int, str]:
+    """(messages received, UDP datagrams the machine received during the burst, the
+    receiver's addresses on RTPS ports, hex) for ``N`` messages from one process to
+    another, both on ``profile``.
+    """
+    root = str(Path(__file__).resolve().parents[2])
+    env = {
+        **os.environ,
+        "PYTHONPATH": root,
+        "ROS_DOMAIN_ID": str(random.SystemRandom().randint(0, 100)),  # ports below 32768
+    }
+    cmd = [sys.executable, "-c", PEER]
+    sub = subprocess.Popen(
+        [*cmd, "sub", str(profile), str(N)], env=env, stdout=subprocess.PIPE, text=True
+    )
+    pub = subprocess.Popen(
+        [*cmd, "pub", str(profile), str(N)],
+        env=env,
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert pub.stdout.readline().strip() == "start"
+        before = _udp_in_datagrams()
+        pub.stdin.write("\n")
+        pub.stdin.flush()
+        assert pub.stdout.readline().strip() == "done"
+        during = _udp_in_datagrams() - before
+        pub.stdin.write("\n")
+        pub.stdin.flush()
+        line = sub.stdout.readline().split()
+        assert pub.wait(20) == 0
+        assert sub.wait(20) == 0
+    finally:
+        for p in (pub, sub):
+            if p.poll() is None:
+                p.kill()
+    return int(line[1]), during, line[2]
+
+
+def test_shm_profile_is_host_only():
+    root = ET.parse(dds.SHM_PROFILE).getroot()
+    kinds = {
+        d.find("f:transport_id", NS).text: d.find("f:type", NS).text
+        for d in root.findall(".//f:transport_descriptor", NS)
+    }
+    assert kinds == {"exo_shm": "SHM", "exo_udpv4_loopback": "UDPv4"}
+    assert [a.text for a in root.findall(".//f:interfaceWhiteList/f:address", NS)] == [
+        "127.0.0.1"
+    ]
+    participant = root.find("f:participant", NS)
+    assert participant.get("is_default_profile") == "true"
+    assert participant.find("f:rtps/f:useBuiltinTransports", NS).text == "false"
+    used = [t.text for t in participant.findall("f:rtps/f:userTransports/f:transport_id", NS)]
+    assert used == ["exo_shm", "exo_udpv4_loopback"]
+    peers = participant.findall(".//f:builtin//f:udpv4/f:address", NS)
+    assert [a.text for a in peers] == ["127.0.0.1", "127.0.0.1"]  # discovery on loopback
+
+
+@pytest.mark.skipif(not Path("/proc/net/snmp").exists(), reason="needs Linux /proc")
+def test_shm_carries_the_data_and_udp_profile_does_not():
+    received, udp, listening = _exchange(dds.SHM_PROFILE)
+    assert received == N
+    assert udp < N // 10, f"{udp} UDP datagrams for {N} messages: not shared memory"
+    assert listening == "0100007F"  # every RTPS port is bound to 127.0.0.1 only
+    received, udp, _ = _exchange(dds.loopback_profile_path())  # control: the probe can fail
+    assert received == N
+    assert udp >= N
