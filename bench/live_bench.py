@@ -332,6 +332,9 @@ def main() -> int:
     ap.add_argument(
         "--soak", type=float, default=600.0, help="s at the highest rate that held (0: none)"
     )
+    ap.add_argument(
+        "--soak-rate", type=float, help="Hz of the soak (default: the highest rate that held)"
+    )
     ap.add_argument("--executor", choices=("events", "single"), default="events")
     ap.add_argument(
         "--hop",
@@ -361,6 +364,13 @@ def main() -> int:
         help="bench and suite on config/fastdds_localhost_shm.xml (shared memory + loopback "
         "UDP) instead of the loopback-only UDP profile",
     )
+    ap.add_argument(
+        "--bench-nice",
+        type=int,
+        default=0,
+        help="niceness of this load generator (set after the suite starts, so the suite keeps "
+        "0): sensors run on their own hardware in a real rig; here they share the suite's cores",
+    )
     ap.add_argument("--out", help="write the results as JSON here")
     args = ap.parse_args()
     # before rclpy.init (Fast DDS reads the profile then); the suite gets --network to match
@@ -378,6 +388,8 @@ def main() -> int:
     if args.pin:
         for k, pid in enumerate(pids):
             os.sched_setaffinity(pid, {k % (os.cpu_count() or 1)})
+    if args.bench_nice:
+        os.nice(args.bench_nice)  # before rclpy.init: the DDS threads inherit it
     context = Context()
     rclpy.init(context=context)
     bench = Bench(context)
@@ -389,6 +401,7 @@ def main() -> int:
         "processes": args.processes,
         "pinned": args.pin,
         "dds_profile": profile.name,
+        "bench_nice": os.getpriority(os.PRIO_PROCESS, 0),
         "runs": [],
         "soak": None,
         "cpus": os.cpu_count(),
@@ -416,7 +429,7 @@ def main() -> int:
                 held = rate
         print(table(results["runs"]))
         if args.soak > 0:
-            rate = held or min(args.rates)
+            rate = args.soak_rate or held or min(args.rates)
             soak = bench.run(rate, args.soak, pids, sample_every=30.0)
             rss = np.array(soak["rss_mb"])
             soak["rss_slope_mb_per_min"] = float(np.polyfit(rss[:, 0], rss[:, 1], 1)[0] * 60)
