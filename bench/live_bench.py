@@ -17,7 +17,12 @@ With ``--processes 2`` the joint-state and inverse-dynamics nodes run in two ``e
 processes (``--nodes joint_state`` and ``--nodes inverse_dynamics``, estimates over DDS), so
 the two cores share the tick; CPU and RSS are then summed over both.
 
+``--shm`` puts bench and suite on the shared-memory host-only profile (``exo run --network
+shm``); ``--bench-nice N`` lowers this load generator's priority after the suite started.
+
     .venv/bin/python bench/live_bench.py --rates 200 500 1000 --seconds 20 --soak 600
+    .venv/bin/python bench/live_bench.py --nodes joint_state,inverse_dynamics --shm \
+        --bench-nice 10 --rates 200 500 1000 --seconds 15 --soak 600 --soak-rate 1000
 """
 
 from __future__ import annotations
