@@ -152,3 +152,25 @@ def test_shm_carries_the_data_and_udp_profile_does_not():
     received, udp, _ = _exchange(dds.loopback_profile_path())  # control: the probe can fail
     assert received == N
     assert udp >= N
+
+
+def test_exo_run_network_shm_starts_and_stops(tmp_path):
+    root = Path(__file__).resolve().parents[2]
+    env = {
+        **os.environ,
+        "PYTHONPATH": str(root),
+        "ROS_DOMAIN_ID": str(random.SystemRandom().randint(0, 100)),
+    }
+    env.pop(dds.PROFILE_ENV, None)  # the child picks the profile from --network
+    cmd = ["run", "--config", "config/demo.yaml", "--network", "shm", "--duration", "1"]
+    out = subprocess.run(
+        [sys.executable, "-m", "exo_pipeline.cli", *cmd],
+        check=False,
+        cwd=root,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert out.returncode == 0, out.stderr
+    assert "exo suite running" in out.stdout + out.stderr
