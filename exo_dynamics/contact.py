@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -126,16 +126,18 @@ def plate_load(plate: Plate, force: np.ndarray, moment: np.ndarray) -> GroundLoa
 
 
 def assign_foot(
-    plate: Plate, cop: np.ndarray, feet: Mapping[str, tuple[np.ndarray, np.ndarray]]
+    plate: Plate, cop: np.ndarray, feet: Mapping[str, tuple[Sequence[float], Sequence[float]]]
 ) -> str:
     """Foot standing on the plate: fixed by config, else the foot whose heel-toe segment is
-    nearest the centre of pressure (horizontal distance). ``feet``: name -> (heel, toe).
+    nearest the centre of pressure (horizontal distance). ``feet``: name -> (heel, toe),
+    arrays or float sequences.
     """
     if plate.foot != "auto":
         return plate.foot
-    best, best_d = "", np.inf
+    best, best_d = "", math.inf
+    p = (float(cop[0]), float(cop[1]))
     for name, (heel, toe) in feet.items():
-        d = _segment_distance(cop[:2], heel[:2], toe[:2])
+        d = _segment_distance(p, (float(heel[0]), float(heel[1])), (float(toe[0]), float(toe[1])))
         if d < best_d:
             best, best_d = name, d
     return best
@@ -149,11 +151,13 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
-def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+def _segment_distance(
+    p: tuple[float, float], a: tuple[float, float], b: tuple[float, float]
+) -> float:
     """Distance of the 2-D point ``p`` from the segment ``a``-``b`` (plain floats: this runs
     twice per plate and frame live).
     """
-    (px, py), (ax, ay), (bx, by) = p.tolist(), a.tolist(), b.tolist()
+    (px, py), (ax, ay), (bx, by) = p, a, b
     abx, aby = bx - ax, by - ay
     t = ((px - ax) * abx + (py - ay) * aby) / max(abx * abx + aby * aby, 1e-12)
     t = min(max(t, 0.0), 1.0)

@@ -36,20 +36,31 @@ def rnea_with_loads(
     v: np.ndarray,
     a: np.ndarray,
     wrenches: Mapping[str, np.ndarray],
+    *,
+    placed: bool = False,
+    fext: pin.StdVec_Force | None = None,
 ) -> np.ndarray:
     """RNEA in Pinocchio order with external spatial forces on the feet.
 
     ``wrenches`` maps a foot name (or ``seat``: on the pelvis) to a 6-vector (force, moment
-    about the world origin) in world axes. Returns a copy of ``data.tau``.
+    about the world origin) in world axes. Returns a copy of ``data.tau``. ``placed``: the
+    joint placements in ``biped.data`` are already those of ``q`` (forward kinematics is not
+    run again); ``fext``: an all-zero force vector to reuse (returned all zero).
     """
     model, data = biped.model, biped.data
-    pin.forwardKinematics(model, data, q)
-    fext = pin.StdVec_Force()
-    fext.extend([pin.Force.Zero()] * model.njoints)  # copies
-    for foot, w in wrenches.items():
-        jid = biped.load_joint[foot]
-        fext[jid] = data.oMi[jid].actInv(pin.Force(w[:3], w[3:]))
-    return pin.rnea(model, data, q, v, a, fext).copy()
+    if wrenches and not placed:
+        pin.forwardKinematics(model, data, q)
+    if fext is None:
+        fext = pin.StdVec_Force()
+        fext.extend([pin.Force.Zero()] * model.njoints)  # copies
+    jids = [biped.load_joint[foot] for foot in wrenches]
+    try:
+        for jid, w in zip(jids, wrenches.values(), strict=True):
+            fext[jid] = data.oMi[jid].actInv(pin.Force(w[:3], w[3:]))
+        return pin.rnea(model, data, q, v, a, fext).copy()
+    finally:
+        for jid in jids:
+            fext[jid] = pin.Force.Zero()
 
 
 @dataclass
@@ -58,6 +69,13 @@ class InverseDynamics:
 
     biped: Biped
     plates: Mapping[str, Plate]
+
+    def __post_init__(self) -> None:
+        """A zero external-force vector, reused every step."""
+        self._fext = pin.StdVec_Force()
+        self._fext.extend([pin.Force.Zero()] * self.biped.model.njoints)
+        fr = self.biped.frame
+        self._foot_frames = [(f, fr[f"heel_{f[-1]}"], fr[f"toe_{f[-1]}"]) for f in FEET]
 
     def loads(
         self,
@@ -77,19 +95,19 @@ class InverseDynamics:
             per_foot.setdefault(assign_foot(plate, load.cop, feet), []).append(load)
         return {foot: _sum_loads(ls) for foot, ls in per_foot.items()}
 
-    def _feet(self, q_pin: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    def _feet(self, q_pin: np.ndarray) -> dict[str, tuple[list[float], list[float]]]:
         """Heel and toe positions of each foot (joint placements, then only those 4 frames:
         half the cost of every frame's placement read through ``data.oMf``).
         """
         model, data = self.biped.model, self.biped.data
         pin.forwardKinematics(model, data, q_pin)
-        fr = self.biped.frame
+        place = pin.updateFramePlacement
         return {
-            foot: tuple(
-                pin.updateFramePlacement(model, data, fr[f"{end}_{foot[-1]}"]).translation.copy()
-                for end in ("heel", "toe")
+            foot: (
+                place(model, data, heel).translation.tolist(),
+                place(model, data, toe).translation.tolist(),
             )
-            for foot in FEET
+            for foot, heel, toe in self._foot_frames
         }
 
     def step(
@@ -103,7 +121,9 @@ class InverseDynamics:
         b = self.biped
         qp, vp, ap = b.to_pin(q), b.to_pin(v), b.to_pin(a)
         loads = self.loads(qp, plate_wrenches)
-        tau = rnea_with_loads(b, qp, vp, ap, {f: ld.wrench for f, ld in loads.items()})
+        # A load implies loads() ran the forward kinematics of qp (for the feet).
+        wrenches = {f: ld.wrench for f, ld in loads.items()}
+        tau = rnea_with_loads(b, qp, vp, ap, wrenches, placed=True, fext=self._fext)
         return TorqueResult(b.from_pin(tau), loads)
 
 

@@ -49,15 +49,29 @@ class Biped:
         """Indices in q of :data:`COORDINATES`, in that order (computed once)."""
         return np.array([self.idx[c] for c in COORDINATES])
 
+    @cached_property
+    def _to_pin_index(self) -> np.ndarray | None:
+        """``order``'s inverse when :data:`COORDINATES` are all of q (else None)."""
+        nv = self.model.nv
+        if len(COORDINATES) != nv:
+            return None
+        inv = np.empty(nv, int)
+        inv[self.order] = np.arange(nv)
+        return inv
+
     def to_pin(self, values: np.ndarray) -> np.ndarray:
         """Reorder a vector from :data:`COORDINATES` order to Pinocchio's q order."""
+        inv = self._to_pin_index
+        values = np.asarray(values, float)
+        if inv is not None and values.shape == inv.shape:
+            return values[inv]
         out = np.zeros(self.model.nv)
         out[self.order] = values
         return out
 
     def from_pin(self, values: np.ndarray) -> np.ndarray:
         """Reorder a Pinocchio vector (or rows of them) to :data:`COORDINATES` order."""
-        return np.asarray(values)[..., self.order]
+        return np.asarray(values).take(self.order, -1)
 
 
 def build_from_urdf(urdf: str) -> Biped:

@@ -38,6 +38,9 @@ class NamedArraysCdr:
     """Encoder of ``std_msgs/Header header``, ``string[] name`` and then ``n_arrays``
     ``float64[]`` fields of ``len(names)`` values each, for fixed names and frame id:
     ``sensor_msgs/JointState`` (3 arrays) and ``exo_msgs/JointStateEstimate`` (6).
+
+    The message is laid out once in a buffer; a frame writes its stamp and values into it
+    and returns a copy (one encoder per thread: the buffer is reused).
     """
 
     def __init__(self, names: Sequence[str], n_arrays: int, frame_id: str = "") -> None:
@@ -50,29 +53,33 @@ class NamedArraysCdr:
         body += b"\0" * _pad(len(body), 4) + _U32.pack(self.n)
         for s in names:
             _string(body, s)
-        gaps: list[bytes] = []
-        start = 8
+        offsets = []
         for _ in range(n_arrays):
             body += b"\0" * _pad(len(body), 4) + _U32.pack(self.n)
             body += b"\0" * _pad(len(body), 8)
-            gaps.append(bytes(body[start:]))
+            offsets.append(len(_LE) + len(body))
             body += bytes(8 * self.n)
-            start = len(body)
-        self._gaps = gaps
+        self._buf = bytearray(_LE + body)
+        self._views = [np.frombuffer(self._buf, "<f8", self.n, off) for off in offsets]
 
-    def encode(self, sec: int, nanosec: int, *arrays: np.ndarray) -> bytes:
+    def encode(
+        self, sec: int, nanosec: int, *arrays: np.ndarray, index: np.ndarray | None = None
+    ) -> bytes:
         """The serialized message with stamp ``sec``/``nanosec`` and ``arrays`` (float64,
-        ``len(names)`` each, in field order).
+        ``len(names)`` each, in field order); ``index``: write ``a[index]`` for each array
+        (a reordering, without the intermediate arrays).
         """
-        if len(arrays) != len(self._gaps):
-            raise ValueError(f"expected {len(self._gaps)} arrays, got {len(arrays)}")
-        parts = [_LE, _STAMP.pack(sec, nanosec)]
-        for gap, a in zip(self._gaps, arrays, strict=True):
-            values = np.asarray(a, dtype="<f8")
-            if values.shape != (self.n,):
-                raise ValueError(f"array of shape {values.shape}, expected ({self.n},)")
-            parts += (gap, values.tobytes())
-        return b"".join(parts)
+        if len(arrays) != len(self._views):
+            raise ValueError(f"expected {len(self._views)} arrays, got {len(arrays)}")
+        _STAMP.pack_into(self._buf, 4, sec, nanosec)
+        for view, a in zip(self._views, arrays, strict=True):
+            if index is not None and np.ndim(a) == 1:
+                np.take(a, index, out=view)  # index has n entries; out of range raises
+            elif np.shape(a) != (self.n,):
+                raise ValueError(f"array of shape {np.shape(a)}, expected ({self.n},)")
+            else:
+                view[:] = a
+        return bytes(self._buf)
 
 
 def _read_string(raw: bytes, off: int) -> tuple[str, int]:

@@ -18,6 +18,14 @@ from exo_dynamics.model import COORDINATES, Biped
 from exo_sensors.joint_filter import Estimate, KalmanBank
 
 TRANSLATIONS = ("pelvis_x", "pelvis_z")
+_NO_MEASUREMENT = np.full(len(COORDINATES), np.nan)  # copied per sample
+
+
+def all_finite(*arrays: np.ndarray) -> bool:
+    """Every value of every array is finite (``np.isfinite`` and a count: no Python-level
+    ``ndarray.all`` wrapper; a live per-frame check).
+    """
+    return all(np.count_nonzero(np.isfinite(a)) == np.size(a) for a in arrays)
 
 
 @dataclass
@@ -50,7 +58,7 @@ class StampGuard:
 
     def check(self, t: float) -> str | None:
         """Return a rejection reason, or None (and remember ``t``) when ``t`` is new."""
-        if not np.isfinite(t):
+        if not math.isfinite(t):
             return "non-finite stamp"
         if self.last is not None:
             if t == self.last:
@@ -95,8 +103,8 @@ class JointInput:
         if len(names) != len(positions):
             st.reject(self.topic, "name/position length mismatch")
             return None
-        z = np.full(len(COORDINATES), np.nan)
-        mapping = self._map(tuple(names))
+        z = _NO_MEASUREMENT.copy()
+        mapping = self._map(names if isinstance(names, tuple) else tuple(names))
         if mapping is None:  # a repeated name: the last finite value wins, in order
             index = {c: i for i, c in enumerate(COORDINATES)}
             for name, val in zip(names, positions, strict=True):
@@ -113,11 +121,13 @@ class JointInput:
                 st.notes[f"{self.topic}: unknown joint name {name!r} ignored"] += 1
             vals = np.asarray(positions, float)[cols]
             ok = np.isfinite(vals)
-            if not ok.all():
+            if ok.all():
+                z[rows] = vals
+            else:
                 for j in cols[~ok]:
                     st.notes[f"{self.topic}: non-finite {names[j]} value dropped"] += 1
-            z[rows[ok]] = vals[ok]
-        if not np.isfinite(z).any():
+                z[rows[ok]] = vals[ok]
+        if not np.count_nonzero(np.isfinite(z)):
             st.reject(self.topic, "no finite known coordinate")
             return None
         reason = self.guard.check(t)

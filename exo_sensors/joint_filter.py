@@ -64,28 +64,72 @@ class Estimate:
     var_qdd: np.ndarray
 
 
-_Q_COEF = np.array([[1 / 20, 1 / 8, 1 / 6], [1 / 8, 1 / 3, 1 / 2], [1 / 6, 1 / 2, 1.0]])
-_Q_POW = np.array([[5.0, 4.0, 3.0], [4.0, 3.0, 2.0], [3.0, 2.0, 1.0]])
-
-
 def _white_jerk_q(dt: float, psd: float) -> np.ndarray:
     """The white-jerk process noise of one coordinate: filterpy's
-    ``Q_continuous_white_noise(dim=3, dt, psd)`` without its ``block_diag`` (about 40 us a
-    call; live stamps jitter, so every step has a new ``dt``).
+    ``Q_continuous_white_noise(dim=3, dt, psd)`` (the RTS history; the step uses
+    :data:`_PREDICT`).
     """
-    return _Q_COEF * np.power(dt, _Q_POW) * psd
+    d2 = dt * dt
+    d3 = d2 * dt
+    d4, d5 = d3 * dt, d3 * d2
+    return psd * np.array(
+        ((d5 / 20, d4 / 8, d3 / 6), (d4 / 8, d3 / 3, d2 / 2), (d3 / 6, d2 / 2, dt))
+    )
+
+
+def _transition(dt: float) -> np.ndarray:
+    """The constant-acceleration transition ``F`` over ``dt``."""
+    return np.array(((1.0, dt, 0.5 * dt * dt), (0.0, 1.0, dt), (0.0, 0.0, 1.0)))
+
+
+# A coordinate's filter as one row of 10: the state x0, x1, x2, the covariance's upper
+# triangle P00, P01, P02, P11, P12, P22, and the coordinate's process-noise scale (constant).
+_TRI = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
+_OUT = np.array([0, 1, 2, 3, 6, 8])  # q, qd, qdd, var_q, var_qd, var_qdd
+# The update: row[:9] -= K[A] * u[B] with u = (x0 - z, P00, P01, P02) and K = P[:, 0] / S.
+_U = np.array([0, 3, 4, 5])
+_A = np.array([0, 1, 2] + [i for i, _ in _TRI])
+_B = np.array([0, 0, 0] + [1 + j for _, j in _TRI])
+
+
+def _predict_basis() -> np.ndarray:
+    """``B`` (6, 100) with ``powers(dt) @ B`` = the predict map ``M`` (10x10, row-major, so
+    that ``row @ M.T`` is the predicted row: ``F x``, ``F P F^T + scale * Q`` and the scale
+    again). Every entry is a polynomial in ``dt`` with exact binary coefficients; ``Q`` is
+    the white-jerk noise.
+    """
+    # (out, in, power of dt, coefficient) of x' = F x and of F P F^T on the triangle.
+    terms = [(0, 0, 0, 1.0), (0, 1, 1, 1.0), (0, 2, 2, 0.5), (1, 1, 0, 1.0), (1, 2, 1, 1.0)]
+    terms += [(2, 2, 0, 1.0)]
+    a, b, c, e, f, g = range(3, 9)
+    terms += [(a, a, 0, 1.0), (a, b, 1, 2.0), (a, c, 2, 1.0), (a, e, 2, 1.0), (a, f, 3, 1.0)]
+    terms += [(a, g, 4, 0.25), (b, b, 0, 1.0), (b, c, 1, 1.0), (b, e, 1, 1.0), (b, f, 2, 1.5)]
+    terms += [(b, g, 3, 0.5), (c, c, 0, 1.0), (c, f, 1, 1.0), (c, g, 2, 0.5), (e, e, 0, 1.0)]
+    terms += [(e, f, 1, 2.0), (e, g, 2, 1.0), (f, f, 0, 1.0), (f, g, 1, 1.0), (g, g, 0, 1.0)]
+    # Q on the triangle, times the scale (column 9), which maps to itself.
+    terms += [(a, 9, 5, 1 / 20), (b, 9, 4, 1 / 8), (c, 9, 3, 1 / 6), (e, 9, 3, 1 / 3)]
+    terms += [(f, 9, 2, 0.5), (g, 9, 1, 1.0), (9, 9, 0, 1.0)]
+    out = np.zeros((6, 100))
+    for o, i, k, coef in terms:
+        out[k, 10 * o + i] = coef
+    return out
+
+
+_PREDICT = _predict_basis()
 
 
 @dataclass
 class KalmanBank:
     """A constant-acceleration Kalman filter per coordinate; ``step`` is the live step.
 
-    The coordinates are independent and each measures its position only, so the bank runs
-    every coordinate's 3x3 filter at once as stacked arrays: filterpy's ``predict`` and its
-    Joseph-form ``update`` with a scalar innovation, written for a stack (filterpy has no
-    batched form; ``tests/exo_sensors/test_joint_filter.py`` checks the numbers against one
-    filterpy ``KalmanFilter`` per coordinate to 1e-12). Coordinates not yet started are left
-    out; a missing measurement leaves its coordinate predicted only.
+    The coordinates are independent and each measures its position only, so the bank keeps
+    each coordinate's filter as a row (state, covariance triangle) and runs all of them at
+    once: filterpy's ``predict`` as one product with a 10x10 map built from powers of ``dt``,
+    and its Joseph-form ``update`` with a scalar innovation, which for ``H = e0`` is
+    ``P - P[:,0] P[0,:] / S`` on the triangle (about 15 array operations a step in all;
+    ``tests/exo_sensors/test_joint_filter.py`` checks the numbers against one filterpy
+    ``KalmanFilter`` per coordinate to 1e-12). Coordinates not yet started are left out; a
+    missing measurement leaves its coordinate predicted only.
     """
 
     names: tuple[str, ...]
@@ -93,39 +137,39 @@ class KalmanBank:
     scales: np.ndarray | None = None  # per-coordinate noise scale (translations vs angles)
     keep_history: bool = False
     _t: float | None = field(init=False, default=None)
-    _history: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = field(
-        init=False, default_factory=list
-    )
+    _history: list[tuple[np.ndarray, float, np.ndarray]] = field(init=False, default_factory=list)
 
     def __post_init__(self) -> None:
-        """Allocate the stacked state (coordinates unstarted until their sample)."""
+        """Allocate the stacked rows (coordinates unstarted until their sample)."""
         n = len(self.names)
         self.scales = np.ones(n) if self.scales is None else np.asarray(self.scales, float)
         self._r = (self.settings.noise_std * self.scales) ** 2  # measurement variances
-        self._x = np.full((n, 3), np.nan)
-        self._p = np.tile(np.eye(3), (n, 1, 1))  # KalmanFilter's initial P
-        self._q_scale = (self.scales**2 * self.settings.jerk_psd)[:, None, None]
-        self._eye = np.tile(np.eye(3), (n, 1, 1))
+        self._s = np.full((n, 10), np.nan)
+        self._q_scale = self.scales**2 * self.settings.jerk_psd
+        self._s[:, 9] = self._q_scale
         self._started = np.zeros(n, bool)
         self._all_started = False
 
     def _start(self, z: np.ndarray, new: np.ndarray) -> None:
         """Start the coordinates ``new`` from their first sample (position, zero rates)."""
-        for i in np.flatnonzero(new):
-            self._x[i] = (z[i], 0.0, 0.0)
-            self._p[i] = np.diag([self._r[i], 1e2, 1e4]) * self.scales[i] ** 2  # type: ignore[index]
+        sc2 = self.scales[new] ** 2  # type: ignore[index]
+        rows = np.zeros((int(new.sum()), 10))
+        rows[:, 0] = z[new]
+        rows[:, 3], rows[:, 6], rows[:, 8] = self._r[new] * sc2, 1e2 * sc2, 1e4 * sc2
+        rows[:, 9] = self._q_scale[new]
+        self._s[new] = rows
         self._started |= new
         self._all_started = bool(self._started.all())
 
-    def _update(self, x: np.ndarray, p: np.ndarray, y: np.ndarray, r: np.ndarray) -> None:
-        """Joseph-form update in place of stacked states ``x`` (m, 3) and covariances ``p``
-        (m, 3, 3) with position innovations ``y`` (m,) of variances ``r`` (m,).
+    @staticmethod
+    def _update(s: np.ndarray, z: np.ndarray, r: np.ndarray) -> None:
+        """Update rows ``s`` (m, 10) in place with position measurements ``z`` (m,) of
+        variances ``r`` (m,): ``x += K y`` and ``P -= K P[0, :]``, ``K = P[:, 0] / S``.
         """
-        k = p[:, :, 0] / (p[:, 0, 0] + r)[:, None]  # gain P H^T S^-1
-        x += k * y[:, None]
-        a = self._eye[: len(p)].copy()
-        a[:, :, 0] -= k  # I - K H
-        p[:] = a @ p @ a.transpose(0, 2, 1) + r[:, None, None] * (k[:, :, None] * k[:, None, :])
+        u = s.take(_U, 1)  # x0, P00, P01, P02
+        k = u[:, 1:] / (u[:, 1] + r)[:, None]  # gain P H^T S^-1
+        u[:, 0] -= z  # -y
+        s[:, :9] -= k.take(_A, 1) * u.take(_B, 1)
 
     def step(self, t: float, z: np.ndarray) -> Estimate:
         """Advance to time ``t`` (s, strictly increasing) and fuse measurement ``z`` (NaN =
@@ -137,48 +181,54 @@ class KalmanBank:
         self._t = t
         z = np.asarray(z, float)
         finite = np.isfinite(z)
-        run = self._started.copy()  # predicted (and updated) this step
-        all_run = self._all_started
-        f = np.array([[1.0, dt, 0.5 * dt * dt], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
-        q = _white_jerk_q(dt, 1.0)[None] * self._q_scale
-        if all_run:
-            self._x = self._x @ f.T
-            self._p = f @ self._p @ f.T + q
-            if finite.all():
-                self._update(self._x, self._p, z - self._x[:, 0], self._r)
-            elif finite.any():
+        n_finite = np.count_nonzero(finite)
+        d2 = dt * dt
+        d3 = d2 * dt
+        m = (np.array((1.0, dt, d2, d3, d3 * dt, d3 * d2)) @ _PREDICT).reshape(10, 10).T
+        if self._all_started:
+            s = self._s = self._s @ m
+            if n_finite == len(z):
+                self._update(s, z, self._r)
+            elif n_finite:
                 self._update_some(finite, z)
-        elif run.any():
-            self._x[run] = self._x[run] @ f.T
-            self._p[run] = f @ self._p[run] @ f.T + q[run]
-            if (upd := run & finite).any():
-                self._update_some(upd, z)
-        if not all_run:
+            run = self._started
+        else:
+            run = self._started.copy()  # predicted (and updated) this step
+            if run.any():
+                self._s[run] = self._s[run] @ m
+                if (upd := run & finite).any():
+                    self._update_some(upd, z)
             self._start(z, ~run & finite)
-        out = np.vstack((self._x.T, np.diagonal(self._p, axis1=1, axis2=2).T))
         if self.keep_history:
-            fs = np.where(run[:, None, None], f, np.eye(3))
-            qs = np.where(run[:, None, None], q, 0.0)
-            self._history.append((self._x[:, :, None].copy(), self._p.copy(), fs, qs))
+            self._history.append((self._s.copy(), dt, run.copy()))
+        out = self._s.T.take(_OUT, 0)
         if not self._all_started:
             out[:, ~self._started] = np.nan
         return Estimate(t, out[0], out[1], out[2], out[3], out[4], out[5])
 
     def _update_some(self, sel: np.ndarray, z: np.ndarray) -> None:
         """Update the coordinates ``sel`` only."""
-        x, p = self._x[sel], self._p[sel]
-        self._update(x, p, z[sel] - x[:, 0], self._r[sel])
-        self._x[sel], self._p[sel] = x, p
+        s = self._s[sel]
+        self._update(s, z[sel], self._r[sel])
+        self._s[sel] = s
 
     def smooth(self) -> tuple[np.ndarray, np.ndarray]:
         """RTS smoothing of the kept history: (states (T, n, 3), variances (T, n, 3))."""
         if not self.keep_history:
             raise RuntimeError("KalmanBank was created with keep_history=False")
-        xs = np.stack([h[0] for h in self._history])  # (T, n, 3, 1)
-        ps = np.stack([h[1] for h in self._history])
-        fs = np.stack([h[2] for h in self._history])
-        qs = np.stack([h[3] for h in self._history])
-        n_t, n = xs.shape[:2]
+        rows = np.stack([h[0] for h in self._history])  # (T, n, 10)
+        n_t, n = rows.shape[:2]
+        xs = rows[:, :, :3, None]
+        ps = np.empty((n_t, n, 3, 3))
+        for c, (i, j) in enumerate(_TRI):
+            ps[:, :, i, j] = ps[:, :, j, i] = rows[:, :, 3 + c]
+        eye, zero = np.eye(3), np.zeros((3, 3))
+        fs = np.empty((n_t, n, 3, 3))
+        qs = np.empty((n_t, n, 3, 3))
+        for k, (_, dt, run) in enumerate(self._history):
+            fs[k] = np.where(run[:, None, None], _transition(dt), eye)
+            qs[k] = np.where(run[:, None, None], _white_jerk_q(dt, 1.0), zero)
+        qs *= self._q_scale[:, None, None]
         x_out = np.full((n_t, n, 3), np.nan)
         v_out = np.full((n_t, n, 3), np.nan)
         kf = KalmanFilter(dim_x=3, dim_z=1)  # its smoother, per coordinate

@@ -36,14 +36,13 @@ from exo_msgs_py.cdr import NamedArraysCdr
 from exo_pipeline.nodes.base import ExoNode, copy_stamp, stamp_seconds
 from exo_pipeline.nodes.diagnostics import OK, WARN
 from exo_pipeline.offline import TORQUE_NAMES, _upstream_estimate
-from exo_pipeline.steps import PlateBuffer, StampGuard, TorqueStep
+from exo_pipeline.steps import PlateBuffer, StampGuard, TorqueStep, all_finite
 from exo_pipeline.wearable_torques import GRF_TOPIC, UNCERTAINTY_TOPIC, EstimatedTorqueStep
 from exo_sensors.joint_filter import Estimate
 
 NAME = "exo_inverse_dynamics"
 DIRECT = "estimates (in-process from exo_joint_state)"
-_REORDER = [COORDINATES.index(c) for c in TORQUE_NAMES]
-_TORQUES_CDR = NamedArraysCdr(TORQUE_NAMES, 3)  # the torque message as CDR bytes
+_REORDER = np.array([COORDINATES.index(c) for c in TORQUE_NAMES])
 
 
 _HEAD = struct.Struct("<iII")  # after the encapsulation: stamp sec, nanosec, frame_id length
@@ -118,6 +117,7 @@ class InverseDynamicsNode(ExoNode):
         # In-process consumers of every frame (gait phase, sizing): (estimate, result, stamp).
         self.frame_listeners: list[Callable[[Estimate, TorqueResult, Any], None]] = []
         self.pub = self.create_publisher(JointState, topics.JOINT_TORQUES, self.output_qos)
+        self._torques_cdr = NamedArraysCdr(TORQUE_NAMES, 3)  # the torque message as CDR bytes
         self.estimate_sub = self.create_subscription(
             JointStateEstimate, self.input_topic, self.on_estimate, self.output_qos
         )
@@ -183,9 +183,7 @@ class InverseDynamicsNode(ExoNode):
     def on_estimate_direct(self, est: Estimate, stamp: Any) -> None:
         """An estimate handed over in-process (no DDS hop); counted like a topic sample."""
         self.stats.received[DIRECT] += 1
-        if not (
-            np.isfinite(est.q).all() and np.isfinite(est.qd).all() and np.isfinite(est.qdd).all()
-        ):
+        if not all_finite(est.q, est.qd, est.qdd):
             self.stats.reject(DIRECT, "non-finite estimate")
             return
         reason = self.guard.check(est.t)
@@ -217,8 +215,8 @@ class InverseDynamicsNode(ExoNode):
             out = self.step(est)
             self.step_seconds = time.perf_counter() - start
             self.pub.publish(
-                _TORQUES_CDR.encode(
-                    stamp.sec, stamp.nanosec, est.q[_REORDER], est.qd[_REORDER], out.tau[_REORDER]
+                self._torques_cdr.encode(
+                    stamp.sec, stamp.nanosec, est.q, est.qd, out.tau, index=_REORDER
                 )
             )
             self.published += 1

@@ -46,7 +46,7 @@ from exo_pipeline.sensor_inputs import (
     parse_markers,
     parse_sensors,
 )
-from exo_pipeline.steps import JointInput, new_estimator
+from exo_pipeline.steps import JointInput, all_finite, new_estimator
 from exo_sensors.imu_model import ImuReading, default_mounts
 from exo_sensors.joint_filter import Estimate
 from exo_sensors.markers import reconstruct
@@ -216,7 +216,7 @@ class JointStateNode(ExoNode):
     def publish(self, est: Estimate, stamp: Any) -> None:
         """Publish both outputs of one estimate (and hand it on in-process)."""
         self.last_estimate = est
-        if not np.isfinite(est.q).all():
+        if not all_finite(est.q):
             self.non_finite += 1
         sec, nanosec = stamp.sec, stamp.nanosec
         # Encoded and written only for a matched reader (1 us to ask, about 10 us saved each):

@@ -71,6 +71,19 @@ def test_estimate_bytes_equal_rclpy():
     _same(raw, msg, "exo_msgs/msg/JointStateEstimate")
 
 
+def test_encode_with_an_index_equals_reordered_arrays():
+    arrays = np.arange(27, dtype=float).reshape(3, 9) / 3
+    perm = np.array([8, 0, 7, 1, 6, 2, 5, 3, 4])
+    enc = NamedArraysCdr(NAMES, 3)
+    want = enc.encode(5, 6, *(a[perm] for a in arrays))
+    assert enc.encode(5, 6, *arrays, index=perm) == want
+    assert enc.encode(5, 6, *arrays) != want
+    with pytest.raises(IndexError):
+        enc.encode(5, 6, *(a[:5] for a in arrays), index=perm)
+    with pytest.raises(ValueError, match="shape"):
+        enc.encode(5, 6, arrays, *arrays[1:], index=perm)
+
+
 def test_decode_reads_any_joint_state():
     """Other lengths than the names, empty arrays and long names decode as rclpy does."""
     for msg in (
