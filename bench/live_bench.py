@@ -3,8 +3,9 @@ CPU and memory, and a soak.
 
 The suite runs as ``exo run`` in a child process (DDS on loopback, a random domain). This
 process publishes, at each rate, one ``/joint_states/measured`` (best effort, like a driver),
-two ``/forceplate/<name>/wrench`` and four ``/imu/<segment>`` samples per tick, all stamped
-with the wall clock, and subscribes ``/exo/joint_torques`` (reliable). The chain EKF costs
+then two ``/forceplate/<name>/wrench`` and four ``/imu/<segment>`` samples per tick, all
+stamped with the wall clock read before the first, and subscribes ``/exo/joint_torques``
+(reliable). The chain EKF costs
 about 1 ms a step, too much for 1 kHz, so the joint-state node is told to subscribe the four
 IMU topics and only count them (``monitored_imus``): they are real subscription load, and
 the measured path is joint state -> Kalman -> estimate -> inverse dynamics -> torques.
@@ -70,13 +71,16 @@ LATENCY_LOG = "latency.bin"
 
 
 def templates() -> dict[str, list[bytes]]:
-    """Raw CDR samples per input topic: a gait cycle of the demo bag, one IMU sample."""
+    """Raw CDR samples per input topic, in publication order within a tick: a gait cycle of
+    the demo bag's joint states, then of its plates, then one IMU sample per IMU.
+    """
     out: dict[str, list[bytes]] = {}
     for m in read_raw(
         BAG, [topics.JOINT_STATES_MEASURED, *map(topics.forceplate_wrench, ("right", "left"))]
     ):
         out.setdefault(m.topic, []).append(m.raw)
-    out = {k: v[:: 10 if "forceplate" in k else 1] for k, v in out.items()}  # 100 Hz cycles
+    order = [topics.JOINT_STATES_MEASURED, *(k for k in sorted(out) if "forceplate" in k)]
+    out = {k: out[k][:: 10 if "forceplate" in k else 1] for k in order}  # 100 Hz cycles
     ts = get_typestore()
     t = ts.types
     imu = t["sensor_msgs/msg/Imu"](
@@ -377,6 +381,10 @@ def main() -> int:
         "0): sensors run on their own hardware in a real rig; here they share the suite's cores",
     )
     ap.add_argument("--out", help="write the results as JSON here")
+    ap.add_argument(
+        "--latency-out",
+        help="save the suite's (publish time ns, input stamp ns) records here (.npy, int64)",
+    )
     args = ap.parse_args()
     # before rclpy.init (Fast DDS reads the profile then); the suite gets --network to match
     profile = configure_loopback(profile=SHM_PROFILE if args.shm else None)
@@ -460,7 +468,11 @@ def main() -> int:
                 proc.kill()
                 codes.append("killed")
         results["suite_exit_code"] = codes[0] if len(codes) == 1 else codes
-        add_publication_latency(results, [tmp / LATENCY_LOG for _, tmp in started])
+        logs = [tmp / LATENCY_LOG for _, tmp in started]
+        add_publication_latency(results, logs)
+        if args.latency_out:
+            recs = [np.fromfile(f, dtype="<i8").reshape(-1, 2) for f in logs if f.exists()]
+            np.save(args.latency_out, np.concatenate(recs) if recs else np.zeros((0, 2), int))
         if args.out:
             Path(args.out).write_text(json.dumps(results, indent=1))
         for _, tmp in started:

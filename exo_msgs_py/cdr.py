@@ -91,7 +91,7 @@ def _read_string(raw: bytes, off: int) -> tuple[str, int]:
     return raw[off + 4 : end - 1].decode(), end
 
 
-def decode_joint_state(raw: bytes) -> tuple[int, int, list[str], np.ndarray]:
+def decode_joint_state(raw: bytes) -> tuple[int, int, tuple[str, ...], np.ndarray]:
     """(stamp sec, nanosec, names, positions) of a little-endian CDR
     ``sensor_msgs/JointState`` (velocity and effort are not read).
     """
@@ -103,26 +103,26 @@ def decode_joint_state(raw: bytes) -> tuple[int, int, list[str], np.ndarray]:
         raise CdrError(f"truncated or corrupt JointState: {exc}") from None
 
 
-_last_names: tuple[bytes, list[str]] = (b"", [])  # a stream repeats its names
+_last_names: tuple[bytes, tuple[str, ...]] = (b"", ())  # a stream repeats its names
 
 
-def _joint_state(raw: bytes) -> tuple[int, int, list[str], np.ndarray]:
+def _joint_state(raw: bytes) -> tuple[int, int, tuple[str, ...], np.ndarray]:
     global _last_names  # noqa: PLW0603 - a one-entry cache of the frame_id + names block
     sec, nanosec = _STAMP.unpack_from(raw, 4)
     block, names = _last_names
     if block and raw.startswith(block, 12):
         off = 12 + len(block)
-        names = list(names)
     else:
         _, off = _read_string(raw, 12)  # frame_id
         off += _pad(off - 4, 4)
         (count,) = _U32.unpack_from(raw, off)
         off += 4
-        names = []
+        read = []
         for _ in range(count):
             name, off = _read_string(raw, off)
-            names.append(name)
-        _last_names = (raw[12:off], list(names))
+            read.append(name)
+        names = tuple(read)
+        _last_names = (raw[12:off], names)
     off += _pad(off - 4, 4)
     (count,) = _U32.unpack_from(raw, off)
     off += 4

@@ -151,8 +151,11 @@ class PlateBuffer:
 
     def add(self, t: float, force: Sequence[float], moment: Sequence[float]) -> bool:
         """Append a sample; False (counted) when it is non-finite or not after the last."""
+        return self.add_wrench(t, (*force, *moment))
+
+    def add_wrench(self, t: float, wrench: tuple[float, ...]) -> bool:
+        """:meth:`add` with force and moment as one 6-tuple."""
         self.stats.received[self.topic] += 1
-        wrench = (*force, *moment)
         if not all(map(math.isfinite, wrench)):
             self.stats.reject(self.topic, "non-finite wrench")
             return False

@@ -50,15 +50,16 @@ _WRENCH = struct.Struct("<6d")
 _LATENCY = struct.Struct("<qq")  # publish time, input stamp (ns)
 
 
-def decode_wrench(raw: bytes) -> tuple[float, tuple[float, ...], tuple[float, ...]]:
-    """(stamp s, force, moment) of a little-endian CDR geometry_msgs/WrenchStamped."""
+def decode_wrench(raw: bytes) -> tuple[float, tuple[float, ...]]:
+    """(stamp s, (force, moment) as 6 floats) of a little-endian CDR
+    geometry_msgs/WrenchStamped.
+    """
     if raw[1] != 1:
         raise ValueError("not little-endian CDR")
     sec, nsec, n = _HEAD.unpack_from(raw, 4)
     off = 16 + n  # 4 encapsulation + 8 stamp + 4 length + n (frame_id with its NUL)
     off += -(off - 4) % 8  # float64 alignment, relative to the CDR body
-    w = _WRENCH.unpack_from(raw, off)
-    return (sec * 1_000_000_000 + nsec) * 1e-9, w[:3], w[3:]
+    return (sec * 1_000_000_000 + nsec) * 1e-9, _WRENCH.unpack_from(raw, off)
 
 
 class InverseDynamicsNode(ExoNode):
@@ -147,8 +148,7 @@ class InverseDynamicsNode(ExoNode):
         than rclpy's deserialization into a message).
         """
         try:
-            t, f, m = decode_wrench(raw)
-            self.plates[name].add(t, f, m)
+            self.plates[name].add_wrench(*decode_wrench(raw))
         except Exception as exc:  # bad input is counted, never fatal
             self.stats.reject(topics.forceplate_wrench(name), f"error: {type(exc).__name__}")
             return
@@ -195,10 +195,10 @@ class InverseDynamicsNode(ExoNode):
         self.drain()
 
     def _waiting(self, t: float, now: float) -> bool:
-        return any(
-            not buf.ready(t) and now - self._last_plate_rx[name] < self.plate_timeout
-            for name, buf in self.plates.items()
-        )
+        for name, buf in self.plates.items():
+            if not buf.ready(t) and now - self._last_plate_rx[name] < self.plate_timeout:
+                return True
+        return False
 
     def drain(self) -> None:
         """Compute and publish every queued estimate whose plate data is complete."""

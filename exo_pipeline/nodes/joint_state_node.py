@@ -135,9 +135,9 @@ class JointStateNode(ExoNode):
             except CdrError:  # not little-endian CDR: let rclpy decode it
                 msg = deserialize_message(raw, JointState)
                 sec, nanosec = msg.header.stamp.sec, msg.header.stamp.nanosec
-                names, position = list(msg.name), np.array(msg.position, float)
+                names, position = tuple(msg.name), np.array(msg.position, float)
             stamp = Time(sec=sec, nanosec=nanosec)
-            t = stamp_seconds(stamp)
+            t = (sec * 1_000_000_000 + nanosec) * 1e-9  # as stamp_seconds
             z = self.joints.parse(t, names, position)
             if z is None:
                 return

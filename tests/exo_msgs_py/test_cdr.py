@@ -57,7 +57,7 @@ def test_joint_state_bytes_equal_rclpy(frame_id, n):
     raw = NamedArraysCdr(NAMES[:n], 3, frame_id).encode(1_700_000_123, 456_789_012, *arrays)
     _same(raw, msg, "sensor_msgs/msg/JointState")
     sec, nsec, names, position = decode_joint_state(raw)
-    assert (sec, nsec, names) == (1_700_000_123, 456_789_012, list(NAMES[:n]))
+    assert (sec, nsec, names) == (1_700_000_123, 456_789_012, NAMES[:n])
     assert np.array_equal(position, arrays[0])
 
 
@@ -94,7 +94,7 @@ def test_decode_reads_any_joint_state():
     ):
         msg.header.frame_id = "lab"
         _, _, names, position = decode_joint_state(bytes(serialize_message(msg)))
-        assert names == list(msg.name)
+        assert names == tuple(msg.name)
         assert position.tolist() == list(msg.position)
 
 
