@@ -1,0 +1,109 @@
+"""CPU cost of one 1 kHz tick of the torque path in the live nodes, without DDS (a script,
+not a test).
+
+Builds the suite's joint-state and inverse-dynamics nodes (real rclpy nodes and publishers,
+the in-process estimate hop, no executor) and calls their subscription callbacks directly with
+the live bench's raw CDR samples, stamped 1 ms apart: two plate wrenches, one joint state and
+four counted IMU samples per tick, as ``live_bench.py`` sends them. What it leaves out is the
+executor and transport (about 20 us of the main thread per message, measured separately) and
+the torque publication to a matched reader (none here).
+
+    .venv/bin/python bench/tick_cost.py            # us of CPU per tick, 6 blocks of 2,000
+    .venv/bin/python bench/tick_cost.py --profile  # and cProfile's top functions
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import gc
+import os
+import pstats
+import random
+import sys
+import time
+from pathlib import Path
+
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path[:0] = [str(ROOT), str(ROOT / "bench")]
+
+from exo_msgs_py.dds import configure_loopback  # noqa: E402
+
+os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(101, 200)))
+configure_loopback()
+
+import rclpy  # noqa: E402
+from live_bench import IMUS, stamped, templates  # noqa: E402
+from rclpy.context import Context  # noqa: E402
+
+from exo_msgs_py import topics  # noqa: E402
+from exo_pipeline.nodes.suite import build_nodes  # noqa: E402
+
+T0_NS = 1_700_000_000_000_000_000
+
+
+def main() -> int:
+    """Time blocks of direct-driven ticks; print the CPU us per tick."""
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--blocks", type=int, default=6)
+    ap.add_argument("--ticks", type=int, default=2000, help="per block")
+    ap.add_argument("--profile", action="store_true")
+    args = ap.parse_args()
+    cfg = yaml.safe_load((ROOT / "config" / "demo.yaml").read_text())
+    cfg["kinematics"]["filter"] = "kalman"
+    ctx = Context()
+    rclpy.init(context=ctx)
+    js, idn = build_nodes(cfg, ctx, only=("joint_state", "inverse_dynamics"))
+    tpl = templates()
+    plates = [k for k in tpl if "forceplate" in k]
+    states = tpl[topics.JOINT_STATES_MEASURED]
+    n = (args.blocks + 2) * args.ticks
+    ticks = []
+    for k in range(n):
+        ns = T0_NS + k * 1_000_000
+        ticks.append(
+            (
+                stamped(states[k % len(states)], ns),
+                [(p.split("/")[2], stamped(tpl[p][k % len(tpl[p])], ns)) for p in plates],
+            )
+        )
+    imu_topics = [topics.imu(s) for s in IMUS]
+
+    def run(lo: int, hi: int) -> None:
+        for raw_js, raw_plates in ticks[lo:hi]:
+            js.on_measured(raw_js)
+            for name, raw in raw_plates:
+                idn.on_wrench_raw(name, raw)
+            for t in imu_topics:
+                js._count(t)
+
+    run(0, args.ticks)  # warm-up (filter start, caches)
+    gc.collect()
+    gc.freeze()
+    per_tick = []
+    for b in range(args.blocks):
+        lo = (b + 1) * args.ticks
+        start = time.process_time()
+        run(lo, lo + args.ticks)
+        per_tick.append((time.process_time() - start) / args.ticks * 1e6)
+    print(
+        f"torque path, CPU per tick (us): min {min(per_tick):.1f}, "
+        f"median {sorted(per_tick)[len(per_tick) // 2]:.1f}; blocks "
+        + ", ".join(f"{x:.0f}" for x in per_tick)
+        + f"; torques published {idn.published}"
+    )
+    if args.profile:
+        prof = cProfile.Profile()
+        lo = (args.blocks + 1) * args.ticks
+        prof.runcall(run, lo, lo + args.ticks)
+        pstats.Stats(prof).sort_stats("tottime").print_stats(25)
+    for node in (js, idn):
+        node.destroy_node()
+    rclpy.shutdown(context=ctx)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
