@@ -137,7 +137,7 @@ class JointStateNode(ExoNode):
                 sec, nanosec = msg.header.stamp.sec, msg.header.stamp.nanosec
                 names, position = tuple(msg.name), np.array(msg.position, float)
             stamp = Time(sec=sec, nanosec=nanosec)
-            t = (sec * 1_000_000_000 + nanosec) * 1e-9  # as stamp_seconds
+            t = stamp_seconds(stamp)
             z = self.joints.parse(t, names, position)
             if z is None:
                 return
