@@ -64,24 +64,6 @@ class Estimate:
     var_qdd: np.ndarray
 
 
-def _white_jerk_q(dt: float, psd: float) -> np.ndarray:
-    """The white-jerk process noise of one coordinate: filterpy's
-    ``Q_continuous_white_noise(dim=3, dt, psd)`` (the RTS history; the step uses
-    :data:`_PREDICT`).
-    """
-    d2 = dt * dt
-    d3 = d2 * dt
-    d4, d5 = d3 * dt, d3 * d2
-    return psd * np.array(
-        ((d5 / 20, d4 / 8, d3 / 6), (d4 / 8, d3 / 3, d2 / 2), (d3 / 6, d2 / 2, dt))
-    )
-
-
-def _transition(dt: float) -> np.ndarray:
-    """The constant-acceleration transition ``F`` over ``dt``."""
-    return np.array(((1.0, dt, 0.5 * dt * dt), (0.0, 1.0, dt), (0.0, 0.0, 1.0)))
-
-
 # A coordinate's filter as one row of 10: the state x0, x1, x2, the covariance's upper
 # triangle P00, P01, P02, P11, P12, P22, and the coordinate's process-noise scale (constant).
 _TRI = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
@@ -116,6 +98,25 @@ def _predict_basis() -> np.ndarray:
 
 
 _PREDICT = _predict_basis()
+
+
+def _predict_map(dt: float) -> np.ndarray:
+    """The predict map ``M`` (10x10) over ``dt``: ``F`` is ``M[:3, :3]`` and the white-jerk
+    ``Q`` (filterpy's ``Q_continuous_white_noise(3, dt, 1)``) is ``M[3:9, 9]`` on the triangle.
+    """
+    d2 = dt * dt
+    d3 = d2 * dt
+    return (np.array((1.0, dt, d2, d3, d3 * dt, d3 * d2)) @ _PREDICT).reshape(10, 10)
+
+
+def _full(tri: np.ndarray) -> np.ndarray:
+    """Symmetric 3x3 matrices (..., 3, 3) from their upper triangles (..., 6) in ``_TRI``
+    order.
+    """
+    out = np.empty((*tri.shape[:-1], 3, 3))
+    for c, (i, j) in enumerate(_TRI):
+        out[..., i, j] = out[..., j, i] = tri[..., c]
+    return out
 
 
 @dataclass
@@ -182,9 +183,7 @@ class KalmanBank:
         z = np.asarray(z, float)
         finite = np.isfinite(z)
         n_finite = np.count_nonzero(finite)
-        d2 = dt * dt
-        d3 = d2 * dt
-        m = (np.array((1.0, dt, d2, d3, d3 * dt, d3 * d2)) @ _PREDICT).reshape(10, 10).T
+        m = _predict_map(dt).T
         if self._all_started:
             s = self._s = self._s @ m
             if n_finite == len(z):
@@ -219,15 +218,14 @@ class KalmanBank:
         rows = np.stack([h[0] for h in self._history])  # (T, n, 10)
         n_t, n = rows.shape[:2]
         xs = rows[:, :, :3, None]
-        ps = np.empty((n_t, n, 3, 3))
-        for c, (i, j) in enumerate(_TRI):
-            ps[:, :, i, j] = ps[:, :, j, i] = rows[:, :, 3 + c]
+        ps = _full(rows[:, :, 3:9])
         eye, zero = np.eye(3), np.zeros((3, 3))
         fs = np.empty((n_t, n, 3, 3))
         qs = np.empty((n_t, n, 3, 3))
         for k, (_, dt, run) in enumerate(self._history):
-            fs[k] = np.where(run[:, None, None], _transition(dt), eye)
-            qs[k] = np.where(run[:, None, None], _white_jerk_q(dt, 1.0), zero)
+            m = _predict_map(dt)  # the step's own F and Q
+            fs[k] = np.where(run[:, None, None], m[:3, :3], eye)
+            qs[k] = np.where(run[:, None, None], _full(m[3:9, 9]), zero)
         qs *= self._q_scale[:, None, None]
         x_out = np.full((n_t, n, 3), np.nan)
         v_out = np.full((n_t, n, 3), np.nan)
