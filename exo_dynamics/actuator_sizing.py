@@ -448,18 +448,43 @@ def _prefix_candidates(t: ArrayLike, tau: ArrayLike, qd: ArrayLike, qdd: ArrayLi
         k = end - 1
         span = float(t[k] - t[0])
         rms = np.sqrt(energy[:, k] / span) if span > 0 else peak[:, k]
-        row = []
-        for i, ratio in enumerate(r[:, 0]):
-            margins = {
-                "continuous_torque": _margin(motor.rated_torque, rms[i]),
-                "peak_torque": _margin(motor.peak_torque, peak[i, k]),
-                "speed": _margin(motor.no_load_speed, speed[i, k]),
-                "envelope": float(env_m[i, k]),
-            }
-            row.append(Candidate(motor, float(ratio), eta, float(rms[i]), float(peak[i, k]),
-                                 float(speed[i, k]), margins))
-        out.append(row)
+        out.append([candidate(motor, float(ratio), eta, float(rms[i]), float(peak[i, k]),
+                              float(speed[i, k]), float(env_m[i, k]))
+                    for i, ratio in enumerate(r[:, 0])])
     return out
+
+
+def _share(avail: float, req: float) -> float:
+    return avail / req if req > 0 else float("inf")
+
+
+def candidate(motor: Motor, ratio: float, eta: float, rms: float, peak: float, speed: float,
+              envelope: float) -> Candidate:
+    """A pair's candidate from its requirements (rms and peak motor torque, peak motor speed)
+    and its envelope margin (the smallest available / required torque over the samples).
+    """
+    margins = {
+        "continuous_torque": _share(motor.rated_torque, rms),
+        "peak_torque": _share(motor.peak_torque, peak),
+        "speed": _share(motor.no_load_speed, speed),
+        "envelope": envelope,
+    }
+    return Candidate(motor, ratio, eta, rms, peak, speed, margins)
+
+
+def choose(cands: Sequence[Candidate], peak_torque: float, settings: SizingSettings) -> Selection:
+    """The selection among ``cands`` (catalogue order) of a joint whose peak ``|tau|`` is
+    ``peak_torque`` (see :func:`select_motor`).
+    """
+    if peak_torque <= settings.zero_torque:
+        return Selection(None, None, NONE_REQUIRED, 0)
+    order = {m.name: i for i, m in enumerate(settings.motors)}
+    ok = [c for c in cands if c.feasible]
+    if ok:
+        best = min(ok, key=lambda c: (c.motor.mass, c.ratio, order[c.motor.name]))
+        return Selection(best, best, best.limiting_factor, len(cands))
+    closest = max(cands, key=lambda c: (c.worst_margin, -c.motor.mass, -c.ratio))
+    return Selection(None, closest, closest.limiting_factor, len(cands))
 
 
 def select_motor(t: ArrayLike, tau: ArrayLike, qd: ArrayLike, qdd: ArrayLike,
@@ -486,21 +511,8 @@ def select_motor_prefixes(t: ArrayLike, tau: ArrayLike, qd: ArrayLike, qdd: Arra
         for m in settings.motors
     ]
     biggest = np.maximum.accumulate(np.abs(tau_a))
-    order = {m.name: i for i, m in enumerate(settings.motors)}
-    out = []
-    for e, end in enumerate(ends):
-        if biggest[end - 1] <= settings.zero_torque:
-            out.append(Selection(None, None, NONE_REQUIRED, 0))
-            continue
-        cands = [c for rows in per_motor for c in rows[e]]
-        ok = [c for c in cands if c.feasible]
-        if ok:
-            best = min(ok, key=lambda c: (c.motor.mass, c.ratio, order[c.motor.name]))
-            out.append(Selection(best, best, best.limiting_factor, len(cands)))
-        else:
-            closest = max(cands, key=lambda c: (c.worst_margin, -c.motor.mass, -c.ratio))
-            out.append(Selection(None, closest, closest.limiting_factor, len(cands)))
-    return out
+    return [choose([c for rows in per_motor for c in rows[e]], float(biggest[end - 1]), settings)
+            for e, end in enumerate(ends)]
 
 
 # --------------------------------------------------------------------------- whole job

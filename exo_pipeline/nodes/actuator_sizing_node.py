@@ -8,11 +8,13 @@ over everything when the frames stop for ``idle_publish`` seconds (the end of a 
 :class:`exo_pipeline.nodes.live_steps.SizingStep` over ``exo_dynamics.actuator_sizing``.
 
 Frames come in-process from the inverse-dynamics node (``exo run`` wires :meth:`on_frame`).
-A sizing evaluates every (motor, ratio) pair of the catalogue for every joint (about 0.2 s
-per stride with ``config/actuators.yaml``), far too long for the executor that carries the
-torques, so by default (``worker: true``) the step runs in a separate process (the second
-core): the node forwards the frames in batches every ``batch_period`` s and publishes what
-comes back.
+The step reduces each second of frames once for the motor search and sizes the frames kept
+after every stride (about 70 ms a stride with a full 120-s history and
+``config/actuators.yaml``; ``bench/sizing_cost.py``), too long for the executor that carries
+the torques, so by default (``worker: true``) the step runs in a separate process (the second
+core). The node puts the frames in batches every ``batch_period`` s on a multiprocessing
+queue (its feeder thread writes them, so the timer never blocks) and publishes what comes
+back; the frames sent but not yet stepped by the worker are reported as its backlog.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from __future__ import annotations
 import contextlib
 import multiprocessing
 import time
+from collections import deque
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -39,6 +42,7 @@ from exo_sensors import gait_events as ge
 from exo_sensors.joint_filter import Estimate
 
 NAME = "exo_actuator_sizing"
+BEHIND = 2.0  # s: a worker this far behind the frames is reported (WARN)
 
 
 class ActuatorSizingNode(ExoNode):
@@ -66,16 +70,21 @@ class ActuatorSizingNode(ExoNode):
         self._batch: list[tuple[Any, ...]] = []
         self._last_frame: tuple[float, Any] | None = None  # monotonic time, stamp
         self._idle_done = True
-        self._final_pending = False
         self.pub = self.create_publisher(ActuatorSizing, topics.ACTUATOR_SIZING, self.output_qos)
         self.step: SizingStep | None = None
         self._conn: Any = None
+        self._inbox: Any = None
         self._proc: Any = None
+        self.sent = self.acked = 0  # frames handed to the worker, and stepped by it
+        self._unacked: deque[tuple[float, int]] = deque()  # (monotonic time, sent) per batch
         if use_worker:
             ctx = multiprocessing.get_context("spawn")  # no fork of the DDS threads
-            self._conn, child = ctx.Pipe()
+            self._inbox = ctx.Queue()
+            self._conn, child = ctx.Pipe(duplex=False)
             self._proc = ctx.Process(
-                target=sizing_worker, args=(child, self.settings, history), daemon=True
+                target=sizing_worker,
+                args=(self._inbox, child, self.settings, history),
+                daemon=True,
             )
             self._proc.start()
             child.close()
@@ -111,20 +120,26 @@ class ActuatorSizingNode(ExoNode):
             and self._last_frame is not None
             and time.monotonic() - self._last_frame[0] >= self.idle
         )
-        if self._conn is not None:
+        if self._inbox is not None:
             if self._batch:
-                self._conn.send(self._batch)
+                self._inbox.put(self._batch)
+                self.sent += len(self._batch)
+                self._unacked.append((time.monotonic(), self.sent))
                 self._batch = []
             if idle:
-                self._conn.send("final")
-                self._final_pending, self._idle_done = True, True
+                self._inbox.put("final")
+                self._idle_done = True
             while self._conn.poll():
-                end, fields, summary = self._conn.recv()
-                if end == "error":
+                kind, *rest = self._conn.recv()
+                if kind == "ack":
+                    self.acked += rest[0]
+                    while self._unacked and self._unacked[0][1] <= self.acked:
+                        self._unacked.popleft()
+                elif kind == "error":
                     self.errors += 1
-                    self.stats.notes[f"final sizing skipped: {fields}"] += 1
-                    continue
-                self._publish(end, fields, summary)
+                    self.stats.notes[f"final sizing skipped: {rest[0]}"] += 1
+                else:
+                    self._publish(*rest)
         elif idle and self.step is not None:
             self._idle_done = True
             try:
@@ -146,31 +161,39 @@ class ActuatorSizingNode(ExoNode):
             "joints": len(msg.joint),
         }
 
+    def worker_lag(self) -> float:
+        """Age (s) of the oldest batch the worker has not stepped yet (0: none)."""
+        return time.monotonic() - self._unacked[0][0] if self._unacked else 0.0
+
     def destroy_node(self) -> None:
         """Stop the worker process, then destroy the node."""
         if self._proc is not None:
-            with contextlib.suppress(BrokenPipeError, OSError):
-                self._conn.send(None)
+            with contextlib.suppress(OSError, ValueError):
+                self._inbox.put(None)
             self._proc.join(2.0)
             if self._proc.is_alive():
                 self._proc.terminate()
                 self._proc.join(1.0)
+            self._inbox.cancel_join_thread()  # the worker is gone: drop what it did not read
+            self._inbox.close()
             self._conn.close()
             self._proc = None
         super().destroy_node()
 
     def health(self) -> tuple[int, str, list[tuple[str, str]]]:
         s = self.summary
-        worker = "process" if self._proc is not None else "inline"
-        if self._proc is not None and not self._proc.is_alive():
-            return 2, "sizing worker process died", [("worker", worker)]
+        worker = [("worker", "process" if self._proc is not None else "inline")]
+        if self._proc is not None:
+            backlog = self.sent - self.acked
+            worker.append(("worker backlog frames", str(backlog)))
+            if not self._proc.is_alive():
+                return 2, "sizing worker process died", worker
+            lag = self.worker_lag()
+            if lag > BEHIND:
+                return WARN, f"sizing worker {lag:.1f} s behind (frames queued, not lost)", worker
         if s is None:
-            return (
-                WARN,
-                "no sizing yet (needs a completed stride or idle frames)",
-                [("worker", worker)],
-            )
+            return WARN, "no sizing yet (needs a completed stride or idle frames)", worker
         ok = s["fits"] == s["joints"]
         values = [(k, str(v)) for k, v in s.items()]
-        values += [("worker", worker), ("sizings published", str(self.published))]
+        values += [*worker, ("sizings published", str(self.published))]
         return OK if ok else WARN, "ok" if ok else f"a motor fits {s['fits']}/{s['joints']}", values

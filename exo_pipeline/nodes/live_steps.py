@@ -31,8 +31,15 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from exo_dynamics.actuator_sizing import SizingResult, SizingSettings, size_actuators
+from exo_dynamics.actuator_sizing import (
+    JointStats,
+    SizingError,
+    SizingResult,
+    SizingSettings,
+    size_actuators,
+)
 from exo_dynamics.model import COORDINATES, JOINTS, Biped
+from exo_dynamics.streaming_sizing import DemandChunk, demand_chunk, select_chunks
 from exo_pipeline.gait_outputs import KinematicEventStep
 from exo_sensors import gait_events as ge
 from exo_sensors import gait_phase as gp
@@ -121,26 +128,50 @@ class GaitStep:
         return GaitFrame(t, events, phases, activity, a_phase, a_frac, cadence)
 
 @dataclass
+class _Chunk:
+    """Frames of one chunk (``rows``: tau, qd, qdd of JOINTS) and their motor-demand
+    reductions.
+    """
+
+    t: np.ndarray
+    rows: np.ndarray
+    demand: DemandChunk
+
+
+@dataclass
 class SizingStep:
     """Actuator sizing over the frames so far, after every completed right-leg stride.
 
-    ``history``: seconds of frames kept (bounded memory live; a bag shorter than that is
-    sized exactly as offline). Heel strikes come from the plate detector with the sizing
-    threshold (``on = strike_threshold``, ``off`` half of it), unrefined.
+    Frames are kept in chunks of about ``chunk`` s, closed at each sizing; each chunk's motor
+    demand is reduced once (:mod:`exo_dynamics.streaming_sizing`) and per-cycle statistics are
+    computed once, so a sizing costs the whole-record statistics over the frames kept (a few
+    ms a minute of frames) rather than a motor search over them. ``history``: seconds of
+    frames kept (bounded memory live), trimmed one whole chunk at a time, so the statistics
+    cover between ``history`` and ``history + chunk`` s; a bag shorter than that is sized
+    exactly as offline. Heel strikes come from the plate detector with the sizing threshold
+    (``on = strike_threshold``, ``off`` half of it), unrefined.
     """
 
     settings: SizingSettings
     history: float = 120.0
-    t: deque[float] = field(default_factory=deque)
-    rows: deque[np.ndarray] = field(default_factory=deque)  # tau, qd, qdd of JOINTS
+    chunk: float = 1.0
+    chunks: deque[_Chunk] = field(default_factory=deque)
+    pending_t: list[float] = field(default_factory=list)
+    pending: list[np.ndarray] = field(default_factory=list)  # rows of the open chunk
     strikes: dict[str, list[float]] = field(default_factory=lambda: {leg: [] for leg in ge.LEGS})
     detectors: dict[str, ge.PlateContactDetector] = field(default_factory=dict)
+    cycle_cache: dict[tuple[int, float, float], JointStats] = field(default_factory=dict)
     loaded: bool = False  # a foot was loaded above the threshold (else no events)
     published: int = 0
 
     def __post_init__(self) -> None:
         thr = self.settings.strike_threshold
         self.detectors = {leg: ge.PlateContactDetector(leg, on=thr, off=thr / 2) for leg in ge.LEGS}
+
+    @property
+    def frames(self) -> int:
+        """Frames kept."""
+        return len(self.pending_t) + sum(c.t.size for c in self.chunks)
 
     def step(
         self,
@@ -154,11 +185,8 @@ class SizingStep:
         :func:`foot_fz`); (cycle end, sizing) when a right-leg stride completes, else None.
         """
         i = _JOINT_IDX
-        self.t.append(t)
-        self.rows.append(np.concatenate([tau[i], qd[i], qdd[i]]))
-        while self.t and t - self.t[0] > self.history:
-            self.t.popleft()
-            self.rows.popleft()
+        self.pending_t.append(t)
+        self.pending.append(np.concatenate([tau[i], qd[i], qdd[i]]))
         end = None
         for leg, det in self.detectors.items():
             f = fz[leg]
@@ -169,13 +197,45 @@ class SizingStep:
                     if leg == "right" and len(self.strikes[leg]) >= 2:
                         end = e.time
         if end is None:
+            if t - self.pending_t[0] >= self.chunk:
+                self._close()
             return None
         return end, self.size(end)
 
+    def _close(self) -> None:
+        """Close the open chunk (reduce its motor demand), then trim the history."""
+        if not self.pending_t:
+            return
+        n = len(JOINTS)
+        t = np.array(self.pending_t)
+        rows = np.array(self.pending).reshape(t.size, 3 * n)
+        prev = None
+        if self.chunks:
+            last = self.chunks[-1]
+            r = last.rows[-1]
+            prev = (float(last.t[-1]), r[:n], r[n : 2 * n], r[2 * n :])
+        demand = demand_chunk(t, rows[:, :n], rows[:, n : 2 * n], rows[:, 2 * n :],
+                              self.settings, prev)  # fmt: skip
+        self.chunks.append(_Chunk(t, rows, demand))
+        self.pending_t, self.pending = [], []
+        trimmed = False
+        while len(self.chunks) > 1 and t[-1] - self.chunks[0].t[-1] > self.history:
+            self.chunks.popleft()
+            trimmed = True
+        if trimmed:
+            t0 = self.chunks[0].t[0]
+            self.cycle_cache = {k: v for k, v in self.cycle_cache.items() if k[1] >= t0}
+            # the last strike stays: it starts the next stride
+            self.strikes = {leg: [s for s in hs if s >= t0] or hs[-1:]
+                            for leg, hs in self.strikes.items()}  # fmt: skip
+
     def size(self, end: float | None = None) -> SizingResult:
         """Sizing of the frames kept and the heel strikes up to ``end`` (None: all)."""
-        t = np.fromiter(self.t, float, len(self.t))
-        a = np.array(self.rows).reshape(t.size, 3 * len(JOINTS))
+        self._close()
+        if not self.chunks:
+            raise SizingError("no frames to size")
+        t = np.concatenate([c.t for c in self.chunks])
+        a = np.concatenate([c.rows for c in self.chunks])
         n = len(JOINTS)
         events = None
         if self.loaded:
@@ -185,9 +245,11 @@ class SizingStep:
                 for leg, hs in self.strikes.items()
             }
         self.published += 1
+        picks = select_chunks([c.demand for c in self.chunks], self.settings)
         return size_actuators(
-            t, a[:, :n], a[:, n : 2 * n], a[:, 2 * n :], JOINTS, self.settings, events
-        )
+            t, a[:, :n], a[:, n : 2 * n], a[:, 2 * n :], JOINTS, self.settings, events,
+            selections=dict(zip(JOINTS, picks, strict=True)), cycle_cache=self.cycle_cache,
+        )  # fmt: skip
 
 
 def sizing_fields(res: SizingResult) -> dict[str, Any]:
@@ -201,14 +263,15 @@ def sizing_fields(res: SizingResult) -> dict[str, Any]:
     return dict(vars(fill_message(SimpleNamespace(), res)))
 
 
-def sizing_worker(conn: Any, settings: SizingSettings, history: float) -> None:
-    """A worker process's loop: batches of frames ``(t, tau, qd, qdd, fz)`` in, ``(end or
-    None, fields, summary)`` out for every sizing; ``"final"`` sizes everything so far;
-    ``None`` ends the loop.
+def sizing_worker(inbox: Any, conn: Any, settings: SizingSettings, history: float) -> None:
+    """A worker process's loop. ``inbox`` (a multiprocessing queue) brings batches of frames
+    ``(t, tau, qd, qdd, fz)``, ``"final"`` (size everything so far) or ``None`` (stop);
+    ``conn`` takes ``("ack", frames)`` after each batch, ``("sizing", end or None, fields,
+    summary)`` for every sizing and ``("error", message)`` for a final sizing that failed.
     """
     step = SizingStep(settings, history)
     while True:
-        item = conn.recv()
+        item = inbox.get()
         if item is None:
             break
         done: list[tuple[float | None, SizingResult]] = []
@@ -216,7 +279,7 @@ def sizing_worker(conn: Any, settings: SizingSettings, history: float) -> None:
             try:
                 done.append((None, step.size()))
             except ValueError as exc:  # SizingError: e.g. a single frame
-                conn.send(("error", str(exc), {}))
+                conn.send(("error", str(exc)))
                 continue
         else:
             for row in item:
@@ -230,7 +293,9 @@ def sizing_worker(conn: Any, settings: SizingSettings, history: float) -> None:
                 "segmentation": res.segmentation,
                 "fits": fits,
                 "joints": len(res.joints),
-                "frames kept": len(step.t),
+                "frames kept": step.frames,
                 "sizings": step.published,
             }
-            conn.send((end, sizing_fields(res), summary))
+            conn.send(("sizing", end, sizing_fields(res), summary))
+        if item != "final":
+            conn.send(("ack", len(item)))

@@ -9,7 +9,7 @@ from rclpy.qos import ReliabilityPolicy  # noqa: E402
 
 from exo_dynamics.inverse_dynamics import TorqueResult  # noqa: E402
 from exo_msgs_py import topics  # noqa: E402
-from exo_pipeline.nodes.actuator_sizing_node import ActuatorSizingNode  # noqa: E402
+from exo_pipeline.nodes.actuator_sizing_node import BEHIND, ActuatorSizingNode  # noqa: E402
 from exo_pipeline.nodes.gait_phase_node import FRAMES, GaitPhaseNode  # noqa: E402
 from exo_pipeline.nodes.suite import build_nodes  # noqa: E402
 from exo_sensors.joint_filter import Estimate  # noqa: E402
@@ -100,3 +100,43 @@ def test_suite_wires_frames_in_process(demo_config, rclpy_context):
     finally:
         for n in nodes:
             n.destroy_node()
+
+
+def test_sizing_handoff_never_blocks_a_stalled_worker(ex, demo_config, rclpy_context):
+    """The worker stopped (SIGSTOP): the node's timer keeps handing over batches far beyond a
+    pipe's buffer without blocking, reports the lag and backlog, and the worker catches up
+    once it runs again, every frame accounted for.
+    """
+    import os
+    import signal
+    import threading
+    import time
+
+    node = ex(ActuatorSizingNode(demo_config, context=rclpy_context))
+    os.kill(node._proc.pid, signal.SIGSTOP)
+    try:
+        stamp = node.get_clock().now().to_msg()
+        tau = TorqueResult(np.linspace(-30, 30, 9))
+        for k in range(20_000):  # 20 s of 1 kHz frames, ~6 MB pickled: 100x a pipe's buffer
+            node.on_frame(_est(k * 1e-3), tau, stamp)
+            if k % 50 == 49:
+                done = threading.Thread(target=node._tick)
+                done.start()
+                done.join(1.0)
+                assert not done.is_alive(), "the hand-off blocked the timer"
+        time.sleep(BEHIND + 0.1)
+        node._tick()
+        assert node.sent == 20_000
+        assert node.acked < node.sent
+        level, msg, values = node.health()
+        assert level == 1
+        assert "behind" in msg
+        assert dict(values)["worker backlog frames"] == str(node.sent - node.acked)
+    finally:
+        os.kill(node._proc.pid, signal.SIGCONT)
+    end = time.monotonic() + 30
+    while node.acked < node.sent and time.monotonic() < end:
+        node._tick()
+        time.sleep(0.02)
+    assert node.acked == node.sent == node.stats.used[FRAMES] == 20_000
+    assert node.worker_lag() == 0.0

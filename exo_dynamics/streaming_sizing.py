@@ -1,0 +1,122 @@
+"""Motor search over a stream of samples, one chunk at a time (pure numpy).
+
+:func:`exo_dynamics.actuator_sizing.select_motor` looks at every sample each time it runs.
+A live sizing after every stride over the last two minutes would redo that for every kept
+sample (about 50 us each at 1 kHz with ``config/actuators.yaml``). Every requirement of a
+(motor, ratio) pair is a sum, a maximum or a minimum over the samples, so here each chunk of
+samples is reduced once, when it is complete (:func:`demand_chunk`), and a selection over any
+run of consecutive chunks combines those reductions (:func:`select_chunks`): the cost of a
+sizing no longer grows with the history kept. The numbers are those of ``select_motor`` on
+the same samples, up to the order of the floating-point sums.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from exo_dynamics.actuator_sizing import (
+    Selection,
+    SizingError,
+    SizingSettings,
+    candidate,
+    choose,
+)
+
+Arr = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class DemandChunk:
+    """Reductions of one chunk of samples, per (motor, ratio) pair (rows, catalogue order:
+    motors, then their ratios) and joint (columns).
+    """
+
+    t0: float  # first sample time
+    t1: float  # last sample time
+    energy: Arr  # (P, J) trapezoid integral of tau_m^2 between the chunk's samples
+    lead: Arr  # (P, J) the same over the interval from the previous chunk's last sample
+    peak: Arr  # (P, J) max |tau_m|
+    speed: Arr  # (P, J) max |w_m|
+    envelope: Arr  # (P, J) min over samples of available / required torque (inf if none)
+    biggest: Arr  # (J,) max |tau|
+
+
+def _rows(x: Arr) -> Arr:
+    return np.nan_to_num(np.asarray(x, dtype=float)).reshape(len(x), -1)
+
+
+def demand_chunk(
+    t: Arr,
+    tau: Arr,
+    qd: Arr,
+    qdd: Arr,
+    settings: SizingSettings,
+    prev: tuple[float, Arr, Arr, Arr] | None = None,
+) -> DemandChunk:
+    """Reduce samples ``t`` (n,), ``tau``/``qd``/``qdd`` (n, J); ``prev`` is the previous
+    chunk's last sample ``(t, tau, qd, qdd)`` (None for the first chunk), for the interval
+    that joins them.
+    """
+    if not settings.motors:
+        raise SizingError("the actuator catalogue has no motors")
+    t = np.asarray(t, dtype=float)
+    tau, qd, qdd = _rows(tau), _rows(qd), _rows(qdd)
+    if prev is not None:
+        t = np.concatenate([[prev[0]], t])
+        tau, qd, qdd = (np.vstack([_rows(np.atleast_2d(p)), x])
+                        for p, x in zip(prev[1:], (tau, qd, qdd), strict=True))
+    dt = np.diff(t)[:, None]
+    skip = 0 if prev is None else 1  # the previous sample only joins the intervals
+    parts: dict[str, list[Arr]] = {k: [] for k in ("energy", "lead", "peak", "speed", "env")}
+    for m in settings.motors:
+        eta = m.efficiency if m.efficiency is not None else settings.efficiency
+        r = np.asarray(m.ratios or settings.ratios, dtype=float)[:, None, None]
+        tau_m = settings.safety_factor * tau / (r * eta) + m.rotor_inertia * r * qdd
+        w_m = settings.speed_factor * r * qd
+        sq = tau_m**2
+        area = 0.5 * (sq[:, 1:] + sq[:, :-1]) * dt  # (R, n - 1, J)
+        parts["lead"].append(area[:, 0] if skip else np.zeros((r.size, tau.shape[1])))
+        parts["energy"].append(area[:, skip:].sum(axis=1))
+        abs_tau = np.abs(tau_m[:, skip:])
+        parts["peak"].append(abs_tau.max(axis=1))
+        parts["speed"].append(np.abs(w_m[:, skip:]).max(axis=1))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            env = m.peak_envelope(w_m[:, skip:])
+            share = np.where(abs_tau > 0, env / np.where(abs_tau > 0, abs_tau, 1.0), np.inf)
+        parts["env"].append(share.min(axis=1))
+    stack = {k: np.concatenate(v) for k, v in parts.items()}
+    return DemandChunk(
+        float(t[skip]), float(t[-1]), stack["energy"], stack["lead"], stack["peak"],
+        stack["speed"], stack["env"], np.abs(tau[skip:]).max(axis=0),
+    )
+
+
+def select_chunks(chunks: Sequence[DemandChunk], settings: SizingSettings) -> list[Selection]:
+    """Per joint, ``select_motor`` over the samples of consecutive ``chunks``."""
+    if not chunks:
+        raise SizingError("no samples to select a motor for")
+    energy = sum(c.energy for c in chunks) + sum(c.lead for c in chunks[1:])
+    peak = np.max([c.peak for c in chunks], axis=0)
+    speed = np.max([c.speed for c in chunks], axis=0)
+    env = np.min([c.envelope for c in chunks], axis=0)
+    biggest = np.max([c.biggest for c in chunks], axis=0)
+    span = chunks[-1].t1 - chunks[0].t0
+    rms = np.sqrt(energy / span) if span > 0 else peak
+    pairs = [
+        (m, float(ratio), m.efficiency if m.efficiency is not None else settings.efficiency)
+        for m in settings.motors
+        for ratio in (m.ratios or settings.ratios)
+    ]
+    out = []
+    for j in range(biggest.size):
+        cands = [
+            candidate(m, ratio, eta, float(rms[p, j]), float(peak[p, j]), float(speed[p, j]),
+                      float(env[p, j]))
+            for p, (m, ratio, eta) in enumerate(pairs)
+        ]
+        out.append(choose(cands, float(biggest[j]), settings))
+    return out
