@@ -130,6 +130,22 @@ def proc_cpu_seconds(pids: list[int]) -> float:
     return total
 
 
+def child_pids(pids: list[int]) -> list[int]:
+    """Child processes of ``pids`` (the suite's sizing worker), from ``/proc``."""
+    out: list[int] = []
+    for pid in pids:
+        for task in Path(f"/proc/{pid}/task").iterdir():
+            out += [int(c) for c in (task / "children").read_text().split()]
+    return out
+
+
+def sizing_diag(diag: dict[str, str]) -> dict[str, str]:
+    """The sizing node's diagnostics (worker backlog, sizings published, frames kept)."""
+    keep = ("backlog", "sizings", "frames kept", "cycles")
+    return {k: v for k, v in diag.items()
+            if k.startswith("exo_actuator_sizing") and any(w in k for w in keep)}  # fmt: skip
+
+
 def proc_rss_mb(pids: list[int]) -> float:
     """Resident set size of processes, summed (MB)."""
     total = 0.0
@@ -206,10 +222,13 @@ class Bench:
         period = 1.0 / rate
         n_ticks = int(seconds * rate)
         cycles = {k: len(v) for k, v in self.tpl.items()}
+        kids = child_pids(pids)
         cpu0, wall0 = proc_cpu_seconds(pids), time.monotonic()
+        kid_cpu0 = proc_cpu_seconds(kids)
         my_cpu0 = time.process_time()
         rcvbuf0 = udp_rcvbuf_errors()
         rss = [(0.0, proc_rss_mb(pids))]
+        kid_rss = [(0.0, proc_rss_mb(kids))]
         late = 0
         start = time.monotonic() + 0.01
         wall_ns0 = time.time_ns()
@@ -224,12 +243,15 @@ class Bench:
                 pub.publish(stamped(self.tpl[topic][k % cycles[topic]], ns))
             if k * period >= next_rss:
                 rss.append((k * period, proc_rss_mb(pids)))
+                kid_rss.append((k * period, proc_rss_mb(kids)))
                 next_rss += sample_every
         self.spin_until(time.monotonic() + 1.0)  # drain
         wall_ns = (wall_ns0, time.time_ns())
         wall = time.monotonic() - wall0
         cpu = proc_cpu_seconds(pids) - cpu0
+        kid_cpu = proc_cpu_seconds(kids) - kid_cpu0
         rss.append((seconds, proc_rss_mb(pids)))
+        kid_rss.append((seconds, proc_rss_mb(kids)))
         rcvbuf1 = udp_rcvbuf_errors()
         lat = np.array(self.latency) * 1e3
         return {
@@ -247,6 +269,8 @@ class Bench:
             "max_ms": float(lat.max()) if lat.size else None,
             "suite_cpu_percent": 100 * cpu / wall,
             "bench_cpu_percent": 100 * (time.process_time() - my_cpu0) / wall,
+            "worker_cpu_percent": 100 * kid_cpu / wall,  # the sizing worker, not in suite's
+            "worker_rss_mb": kid_rss,
             "ticks_late": late,
             "bench_gc": dict(BENCH_GC.values()),
             "udp_rcvbuf_errors": None if rcvbuf0 is None else rcvbuf1 - rcvbuf0,
@@ -429,10 +453,13 @@ def main() -> int:
             r = bench.run(rate, args.seconds, pids)
             r["suite_inputs"] = {k: v for k, v in bench.diag.items() if k.endswith("received")}
             r["suite_gc"] = {k: v for k, v in bench.diag.items() if "/gc " in k}
+            r["suite_sizing"] = sizing_diag(bench.diag)
             results["runs"].append(r)
             print(
                 table([r]).splitlines()[-1],
-                f"bench CPU {r['bench_cpu_percent']:.0f}%, "
+                f"bench CPU {r['bench_cpu_percent']:.0f}%, sizing worker CPU "
+                f"{r['worker_cpu_percent']:.0f}% RSS {r['worker_rss_mb'][-1][1]:.0f} MB, "
+                f"sizing {r['suite_sizing']}, "
                 f"late ticks {r['ticks_late']}, bench {r['bench_gc']}, UDP receive-buffer drops "
                 f"{r['udp_rcvbuf_errors']}, suite received {r['suite_inputs']}, "
                 f"{r['suite_gc']}",
@@ -447,6 +474,7 @@ def main() -> int:
             rss = np.array(soak["rss_mb"])
             soak["rss_slope_mb_per_min"] = float(np.polyfit(rss[:, 0], rss[:, 1], 1)[0] * 60)
             soak["suite_gc"] = {k: v for k, v in bench.diag.items() if "/gc " in k}
+            soak["suite_sizing"] = sizing_diag(bench.diag)
             results["soak"] = soak
             print(f"\nsoak at {rate:.0f} Hz for {args.soak:.0f} s:")
             print(table([soak]))
@@ -455,6 +483,11 @@ def main() -> int:
                 + ", ".join(f"{t:.0f}s:{m:.1f}" for t, m in soak["rss_mb"])
             )
             print(f"suite garbage collector: {soak['suite_gc']}")
+            print(
+                f"sizing worker: CPU {soak['worker_cpu_percent']:.0f}%, RSS MB "
+                + ", ".join(f"{t:.0f}s:{m:.1f}" for t, m in soak["worker_rss_mb"])
+                + f"; {soak['suite_sizing']}"
+            )
     finally:
         bench.node.destroy_node()
         rclpy.shutdown(context=context)
