@@ -10,6 +10,11 @@ the torque publication to a matched reader (none here).
 
     .venv/bin/python bench/tick_cost.py            # us of CPU per tick, 6 blocks of 2,000
     .venv/bin/python bench/tick_cost.py --profile  # and cProfile's top functions
+    .venv/bin/python bench/tick_cost.py \
+        --nodes joint_state,inverse_dynamics,gait_phase,actuator_sizing  # the whole suite
+
+With the sizing node, its timer callback (the batch hand-off to the worker process) is called
+every 50 ticks, as its 50-ms timer would at 1 kHz; the worker's own CPU is not counted.
 """
 
 from __future__ import annotations
@@ -50,12 +55,15 @@ def main() -> int:
     ap.add_argument("--blocks", type=int, default=6)
     ap.add_argument("--ticks", type=int, default=2000, help="per block")
     ap.add_argument("--profile", action="store_true")
+    ap.add_argument("--nodes", default="joint_state,inverse_dynamics", help="suite subset")
     args = ap.parse_args()
     cfg = yaml.safe_load((ROOT / "config" / "demo.yaml").read_text())
     cfg["kinematics"]["filter"] = "kalman"
     ctx = Context()
     rclpy.init(context=ctx)
-    js, idn = build_nodes(cfg, ctx, only=("joint_state", "inverse_dynamics"))
+    nodes = build_nodes(cfg, ctx, only=tuple(args.nodes.split(",")))
+    js, idn = nodes[:2]
+    timers = [n._tick for n in nodes if hasattr(n, "_tick")]
     tpl = templates()
     plates = [k for k in tpl if "forceplate" in k]
     states = tpl[topics.JOINT_STATES_MEASURED]
@@ -72,12 +80,15 @@ def main() -> int:
     imu_topics = [topics.imu(s) for s in IMUS]
 
     def run(lo: int, hi: int) -> None:
-        for raw_js, raw_plates in ticks[lo:hi]:
+        for k, (raw_js, raw_plates) in enumerate(ticks[lo:hi], lo):
             js.on_measured(raw_js)
             for name, raw in raw_plates:
                 idn.on_wrench_raw(name, raw)
             for t in imu_topics:
                 js._count(t)
+            if k % 50 == 49:
+                for tick in timers:
+                    tick()
 
     run(0, args.ticks)  # warm-up (filter start, caches)
     gc.collect()
@@ -89,7 +100,7 @@ def main() -> int:
         run(lo, lo + args.ticks)
         per_tick.append((time.process_time() - start) / args.ticks * 1e6)
     print(
-        f"torque path, CPU per tick (us): min {min(per_tick):.1f}, "
+        f"{args.nodes}, CPU per tick (us): min {min(per_tick):.1f}, "
         f"median {sorted(per_tick)[len(per_tick) // 2]:.1f}; blocks "
         + ", ".join(f"{x:.0f}" for x in per_tick)
         + f"; torques published {idn.published}"
@@ -99,7 +110,7 @@ def main() -> int:
         lo = (args.blocks + 1) * args.ticks
         prof.runcall(run, lo, lo + args.ticks)
         pstats.Stats(prof).sort_stats("tottime").print_stats(25)
-    for node in (js, idn):
+    for node in nodes:
         node.destroy_node()
     rclpy.shutdown(context=ctx)
     return 0

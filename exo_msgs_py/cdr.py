@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import struct
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -32,6 +33,82 @@ def _string(out: bytearray, s: str) -> None:
     out += b"\0" * _pad(len(out), 4)
     data = s.encode() + b"\0"
     out += _U32.pack(len(data)) + data
+
+
+_F64 = struct.Struct("<d")
+
+
+def _float_slot(out: bytearray) -> int:
+    """Append an aligned float64 placeholder; its offset in the message."""
+    out += b"\0" * _pad(len(out), 8)
+    out += bytes(8)
+    return len(_LE) + len(out) - 8
+
+
+def _strings(out: bytearray, items: Sequence[str]) -> None:
+    out += b"\0" * _pad(len(out), 4)
+    out += _U32.pack(len(items))
+    for s in items:
+        _string(out, s)
+
+
+def _float_slots(out: bytearray, n: int) -> list[int]:
+    out += b"\0" * _pad(len(out), 4)
+    out += _U32.pack(n)
+    return [_float_slot(out) for _ in range(n)]
+
+
+class GaitPhaseCdr:
+    """Encoder of ``exo_msgs/GaitPhase`` (empty frame id). A frame's strings pick a layout,
+    laid out once and cached (activities and phases are a small set); the stamp and floats
+    are then written into a copy of it.
+    """
+
+    MAX_LAYOUTS = 1024  # past this many distinct string sets, the cache starts over
+
+    def __init__(self) -> None:
+        """An empty layout cache."""
+        self._layouts: dict[tuple[Any, ...], tuple[bytes, tuple[int, ...]]] = {}
+
+    def _layout(self, key: tuple[Any, ...]) -> tuple[bytes, tuple[int, ...]]:
+        activity, activity_phase, leg, phase, sub_phase, n_cycle, n_stride = key
+        body = bytearray(8)  # stamp
+        for text in ("", activity, activity_phase):  # frame_id first
+            _string(body, text)
+        slots = [_float_slot(body)]
+        for names in (leg, phase, sub_phase):
+            _strings(body, names)
+        slots += _float_slots(body, n_cycle) + _float_slots(body, n_stride)
+        slots.append(_float_slot(body))
+        if len(self._layouts) >= self.MAX_LAYOUTS:
+            self._layouts.clear()
+        self._layouts[key] = (_LE + bytes(body), tuple(slots))
+        return self._layouts[key]
+
+    def encode(
+        self,
+        sec: int,
+        nanosec: int,
+        activity: str,
+        activity_phase: str,
+        activity_fraction: float,
+        leg: Sequence[str],
+        phase: Sequence[str],
+        sub_phase: Sequence[str],
+        cycle_fraction: Sequence[float],
+        stride_time: Sequence[float],
+        cadence: float,
+    ) -> bytes:
+        """The serialized message, fields in message order."""
+        key = (activity, activity_phase, tuple(leg), tuple(phase), tuple(sub_phase),
+               len(cycle_fraction), len(stride_time))  # fmt: skip
+        raw, slots = self._layouts.get(key) or self._layout(key)
+        buf = bytearray(raw)
+        _STAMP.pack_into(buf, 4, sec, nanosec)
+        values = (activity_fraction, *cycle_fraction, *stride_time, cadence)
+        for off, x in zip(slots, values, strict=True):
+            _F64.pack_into(buf, off, x)
+        return bytes(buf)
 
 
 class NamedArraysCdr:

@@ -22,6 +22,7 @@ Definitions
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -55,6 +56,7 @@ class LegPhase:
 @dataclass
 class _Leg:
     hs: list[float] = field(default_factory=list)
+    stride: float = np.nan  # mean of the last strides (set with hs)
     to: float = np.nan
     mid_swing: float = np.nan
     deceleration: float = np.nan
@@ -80,6 +82,7 @@ class GaitPhaseEstimator:
             if lg.hs and lg.to > lg.hs[-1]:
                 lg.stance_share = (lg.to - lg.hs[-1]) / max(ev.time - lg.hs[-1], 1e-6)
             lg.hs = [*lg.hs[-self.n_strides :], ev.time]
+            lg.stride = float(np.mean(np.diff(lg.hs))) if len(lg.hs) >= 2 else np.nan
         elif ev.event == TOE_OFF:
             lg.to = ev.time
         elif ev.event == MID_SWING and ev.source == SOURCE_KINEMATICS:
@@ -89,8 +92,7 @@ class GaitPhaseEstimator:
 
     def stride_time(self, leg: str) -> float:
         """Predicted stride time (s): mean of the last strides, NaN before two heel strikes."""
-        hs = self.legs[leg].hs
-        return float(np.mean(np.diff(hs))) if len(hs) >= 2 else np.nan
+        return self.legs[leg].stride
 
     def last_stride(self, leg: str) -> float:
         """Duration of the last complete stride (s), NaN before two heel strikes."""
@@ -99,16 +101,16 @@ class GaitPhaseEstimator:
 
     def cadence(self) -> float:
         """Steps per minute from the predicted stride times of both legs (NaN if unknown)."""
-        st = [s for s in (self.stride_time(leg) for leg in LEGS) if np.isfinite(s)]
-        return 120.0 / float(np.mean(st)) if st else np.nan
+        st = [s for s in (self.stride_time(leg) for leg in LEGS) if math.isfinite(s)]
+        return 120.0 / (sum(st) / len(st)) if st else np.nan  # == np.mean for two
 
     def _in_stance(self, leg: str, t: float) -> bool | None:
         lg = self.legs[leg]
-        if not lg.hs and not np.isfinite(lg.to):
+        if not lg.hs and not math.isfinite(lg.to):
             return None
         if not lg.hs:
             return False
-        if np.isfinite(lg.to) and lg.to > lg.hs[-1]:
+        if math.isfinite(lg.to) and lg.to > lg.hs[-1]:
             return False
         return not (self.predict_toe_off and t >= self.predicted_toe_off(leg))
 
@@ -119,7 +121,7 @@ class GaitPhaseEstimator:
         """
         lg = self.legs[leg]
         stride = self.stride_time(leg)
-        if not lg.hs or not np.isfinite(stride):
+        if not lg.hs or not math.isfinite(stride):
             return np.inf
         return lg.hs[-1] + lg.stance_share * stride
 
@@ -129,7 +131,7 @@ class GaitPhaseEstimator:
         other = LEGS[1 - LEGS.index(leg)]
         stride = self.stride_time(leg)
         frac = np.nan
-        if lg.hs and np.isfinite(stride):
+        if lg.hs and math.isfinite(stride):
             frac = min(max((t - lg.hs[-1]) / stride, 0.0), _ONE)
         stance = self._in_stance(leg, t)
         if stance is None:
@@ -150,15 +152,15 @@ class GaitPhaseEstimator:
 
     @staticmethod
     def _swing_sub(t: float, lg: _Leg, stride: float, to_pred: float) -> str:
-        to = lg.to if np.isfinite(lg.to) and (not lg.hs or lg.to > lg.hs[-1]) else to_pred
-        if np.isfinite(lg.deceleration) and lg.deceleration > to:
+        to = lg.to if math.isfinite(lg.to) and (not lg.hs or lg.to > lg.hs[-1]) else to_pred
+        if math.isfinite(lg.deceleration) and lg.deceleration > to:
             return SWING_SUB[2]
-        if np.isfinite(lg.mid_swing) and lg.mid_swing > to:
+        if math.isfinite(lg.mid_swing) and lg.mid_swing > to:
             return SWING_SUB[1]
-        if not (np.isfinite(stride) and np.isfinite(to)):
+        if not (math.isfinite(stride) and math.isfinite(to)):
             return SWING_SUB[0]
         swing = max(stride * (1.0 - lg.stance_share), 1e-3)
-        k = int(np.clip((t - to) / swing * 3.0, 0, 2))
+        k = int(min(max((t - to) / swing * 3.0, 0.0), 2.0))
         return SWING_SUB[k]
 
 

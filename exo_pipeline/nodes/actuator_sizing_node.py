@@ -27,6 +27,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from exo_msgs.msg import ActuatorSizing
 from rclpy.parameter import Parameter
 
@@ -36,7 +37,13 @@ from exo_msgs_py import topics
 from exo_pipeline.nodes.base import ExoNode
 from exo_pipeline.nodes.diagnostics import OK, WARN
 from exo_pipeline.nodes.gait_phase_node import FRAMES, _time
-from exo_pipeline.nodes.live_steps import SizingStep, foot_fz, sizing_fields, sizing_worker
+from exo_pipeline.nodes.live_steps import (
+    SizingStep,
+    foot_fz,
+    packed_frame,
+    sizing_fields,
+    sizing_worker,
+)
 from exo_pipeline.sizing_report import DEFAULT_ACTUATORS
 from exo_sensors import gait_events as ge
 from exo_sensors.joint_filter import Estimate
@@ -67,7 +74,7 @@ class ActuatorSizingNode(ExoNode):
         self.summary: dict[str, Any] | None = None
         self.published = 0
         self.errors = 0
-        self._batch: list[tuple[Any, ...]] = []
+        self._batch: list[np.ndarray] = []
         self._last_frame: tuple[float, Any] | None = None  # monotonic time, stamp
         self._idle_done = True
         self.pub = self.create_publisher(ActuatorSizing, topics.ACTUATOR_SIZING, self.output_qos)
@@ -96,14 +103,13 @@ class ActuatorSizingNode(ExoNode):
         """Queue one frame for the sizing step (inline mode: step it now)."""
         self.stats.received[FRAMES] += 1
         fz = {leg: foot_fz(out.loads, leg) for leg in ge.LEGS}
-        row = (est.t, out.tau, est.qd, est.qdd, fz)
         self.stats.used[FRAMES] += 1
         self._last_frame, self._idle_done = (time.monotonic(), stamp), False
         if self.step is None:
-            self._batch.append(row)
+            self._batch.append(packed_frame(est.t, out.tau, est.qd, est.qdd, fz))
             return
         try:
-            done = self.step.step(*row)
+            done = self.step.step(est.t, out.tau, est.qd, est.qdd, fz)
         except Exception as exc:  # bad input is counted, never fatal
             self.errors += 1
             self.stats.notes[f"sizing step failed: {type(exc).__name__}"] += 1
@@ -122,7 +128,7 @@ class ActuatorSizingNode(ExoNode):
         )
         if self._inbox is not None:
             if self._batch:
-                self._inbox.put(self._batch)
+                self._inbox.put(np.array(self._batch))
                 self.sent += len(self._batch)
                 self._unacked.append((time.monotonic(), self.sent))
                 self._batch = []

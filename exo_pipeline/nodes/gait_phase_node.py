@@ -13,16 +13,17 @@ come in-process from the inverse-dynamics node: the suite (``exo run``) register
 
 from __future__ import annotations
 
+import math
 from collections import Counter
 from collections.abc import Mapping
 from typing import Any
 
-import numpy as np
 from builtin_interfaces.msg import Time
 from exo_msgs.msg import GaitEvent, GaitPhase
 
 from exo_dynamics.inverse_dynamics import TorqueResult
 from exo_msgs_py import topics
+from exo_msgs_py.cdr import GaitPhaseCdr
 from exo_pipeline.nodes.base import ExoNode
 from exo_pipeline.nodes.diagnostics import OK, WARN
 from exo_pipeline.nodes.live_steps import GaitFrame, GaitStep
@@ -52,6 +53,7 @@ class GaitPhaseNode(ExoNode):
         self.last: GaitFrame | None = None
         self.pub_events = self.create_publisher(GaitEvent, topics.GAIT_EVENTS, self.output_qos)
         self.pub_phase = self.create_publisher(GaitPhase, topics.GAIT_PHASE, self.output_qos)
+        self._phase_cdr = GaitPhaseCdr()
 
     def on_frame(self, est: Estimate, out: TorqueResult, stamp: Any) -> None:
         """Step the detectors on one frame; publish its events and phase."""
@@ -70,7 +72,7 @@ class GaitPhaseNode(ExoNode):
             self.pub_events.publish(m)
             self.event_counts[f"{e.source} {e.leg} {e.event}"] += 1
         if self.publish_phase:
-            self.pub_phase.publish(phase_message(g, stamp))
+            self.pub_phase.publish(phase_bytes(g, stamp, self._phase_cdr))
 
     def health(self) -> tuple[int, str, list[tuple[str, str]]]:
         g = self.last
@@ -86,19 +88,21 @@ class GaitPhaseNode(ExoNode):
         return OK, "ok", values
 
 
-def phase_message(g: GaitFrame, stamp: Any) -> GaitPhase:
-    """The GaitPhase of one frame (as ``gait_outputs.write_gait`` fills it offline)."""
-    legs = list(ge.LEGS)
-    m = GaitPhase(
-        activity=g.activity,
-        activity_phase=g.activity_phase,
-        activity_fraction=float(g.activity_fraction),
-        leg=legs,
-        phase=[g.phases[leg].phase for leg in legs],
-        sub_phase=[g.phases[leg].sub_phase for leg in legs],
-        cycle_fraction=[float(g.phases[leg].cycle_fraction) for leg in legs],
-        stride_time=[float(g.phases[leg].stride_time) for leg in legs],
-        cadence=float(g.cadence) if np.isfinite(g.cadence) else 0.0,
+def phase_bytes(g: GaitFrame, stamp: Any, cdr: GaitPhaseCdr) -> bytes:
+    """The serialized GaitPhase of one frame (as ``gait_outputs.write_gait`` fills it
+    offline), without an rclpy message object (:mod:`exo_msgs_py.cdr`).
+    """
+    ph = [g.phases[leg] for leg in ge.LEGS]
+    return cdr.encode(
+        stamp.sec,
+        stamp.nanosec,
+        g.activity,
+        g.activity_phase,
+        float(g.activity_fraction),
+        ge.LEGS,
+        [p.phase for p in ph],
+        [p.sub_phase for p in ph],
+        [float(p.cycle_fraction) for p in ph],
+        [float(p.stride_time) for p in ph],
+        float(g.cadence) if math.isfinite(g.cadence) else 0.0,
     )
-    m.header.stamp = stamp
-    return m

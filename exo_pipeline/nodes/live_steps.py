@@ -185,8 +185,14 @@ class SizingStep:
         :func:`foot_fz`); (cycle end, sizing) when a right-leg stride completes, else None.
         """
         i = _JOINT_IDX
+        return self.step_row(t, np.concatenate([tau[i], qd[i], qdd[i]]), fz)
+
+    def step_row(
+        self, t: float, row: np.ndarray, fz: Mapping[str, float]
+    ) -> tuple[float, SizingResult] | None:
+        """:meth:`step` with ``row`` = tau, qd, qdd of ``JOINTS`` (18 values)."""
         self.pending_t.append(t)
-        self.pending.append(np.concatenate([tau[i], qd[i], qdd[i]]))
+        self.pending.append(row)
         end = None
         for leg, det in self.detectors.items():
             f = fz[leg]
@@ -263,9 +269,18 @@ def sizing_fields(res: SizingResult) -> dict[str, Any]:
     return dict(vars(fill_message(SimpleNamespace(), res)))
 
 
+def packed_frame(t: float, tau: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
+                 fz: Mapping[str, float]) -> np.ndarray:
+    """One frame as the worker takes it: t, tau, qd, qdd of ``JOINTS``, then the vertical
+    foot forces of ``ge.LEGS`` (21 floats; a batch is one (n, 21) array, cheap to pickle).
+    """
+    i = _JOINT_IDX
+    return np.concatenate(([t], tau[i], qd[i], qdd[i], [fz[leg] for leg in ge.LEGS]))
+
+
 def sizing_worker(inbox: Any, conn: Any, settings: SizingSettings, history: float) -> None:
     """A worker process's loop. ``inbox`` (a multiprocessing queue) brings batches of frames
-    ``(t, tau, qd, qdd, fz)``, ``"final"`` (size everything so far) or ``None`` (stop);
+    (:func:`packed_frame` rows), ``"final"`` (size everything so far) or ``None`` (stop);
     ``conn`` takes ``("ack", frames)`` after each batch, ``("sizing", end or None, fields,
     summary)`` for every sizing and ``("error", message)`` for a final sizing that failed.
     """
@@ -275,15 +290,18 @@ def sizing_worker(inbox: Any, conn: Any, settings: SizingSettings, history: floa
         if item is None:
             break
         done: list[tuple[float | None, SizingResult]] = []
-        if item == "final":
+        final = isinstance(item, str)  # "final"
+        if final:
             try:
                 done.append((None, step.size()))
             except ValueError as exc:  # SizingError: e.g. a single frame
                 conn.send(("error", str(exc)))
                 continue
         else:
+            n = 3 * len(JOINTS)
             for row in item:
-                r = step.step(*row)
+                fz = dict(zip(ge.LEGS, row[1 + n :].tolist(), strict=True))
+                r = step.step_row(float(row[0]), row[1 : 1 + n], fz)
                 if r is not None:
                     done.append(r)
         for end, res in done:
@@ -297,5 +315,5 @@ def sizing_worker(inbox: Any, conn: Any, settings: SizingSettings, history: floa
                 "sizings": step.published,
             }
             conn.send(("sizing", end, sizing_fields(res), summary))
-        if item != "final":
+        if not final:
             conn.send(("ack", len(item)))

@@ -106,3 +106,43 @@ def test_bad_bytes_raise():
         decode_joint_state(b"\x00\x00" + raw[2:])  # big endian
     with pytest.raises(ValueError, match="arrays"):
         NamedArraysCdr(["a"], 3).encode(0, 0, np.zeros(1))
+
+
+@pytest.mark.parametrize(
+    ("activity", "a_phase", "subs", "fracs"),
+    [
+        ("walking", "walking", ("I", "initial_swing"), (0.25, math.nan)),
+        ("unknown", "", ("unknown", "unknown"), (math.nan, math.nan)),
+        ("sit_to_stand", "II", ("III", "mid_swing"), (0.0, 0.999)),
+    ],
+)
+def test_gait_phase_bytes_decode_as_rclpy_and_rosbags(activity, a_phase, subs, fracs):
+    """Every string length mod 4 and NaN floats, encoded into a cached layout: the fields
+    come back through rclpy's and rosbags' deserializers exactly.
+    """
+    from exo_msgs.msg import GaitPhase
+
+    from exo_msgs_py.cdr import GaitPhaseCdr
+
+    legs, phases, strides = ("right", "left"), ("stance", "swing"), (1.1, math.nan)
+    cdr = GaitPhaseCdr()
+    cdr.encode(1, 2, activity, a_phase, 0.1, legs, phases, subs, (0.3, 0.4), (2.0, 3.0), 1.0)
+    raw = cdr.encode(  # the cached layout, new values
+        1_700_000_001, 999, activity, a_phase, 0.5, legs, phases, subs, fracs, strides, 107.5
+    )
+    assert len(cdr._layouts) == 1
+    msg = GaitPhase(
+        activity=activity, activity_phase=a_phase, activity_fraction=0.5, leg=list(legs),
+        phase=list(phases), sub_phase=list(subs), cycle_fraction=list(fracs),
+        stride_time=list(strides), cadence=107.5,
+    )  # fmt: skip
+    assert len(raw) == len(bytes(serialize_message(msg)))
+    for back in (deserialize_message(raw, GaitPhase),
+                 get_typestore().deserialize_cdr(raw, "exo_msgs/msg/GaitPhase")):  # fmt: skip
+        assert (back.header.stamp.sec, back.header.stamp.nanosec) == (1_700_000_001, 999)
+        assert (back.activity, back.activity_phase) == (activity, a_phase)
+        assert [list(back.leg), list(back.phase), list(back.sub_phase)] == [
+            list(legs), list(phases), list(subs)]  # fmt: skip
+        np.testing.assert_array_equal(back.cycle_fraction, fracs)
+        np.testing.assert_array_equal(back.stride_time, strides)
+        assert (back.activity_fraction, back.cadence) == (0.5, 107.5)
