@@ -18,6 +18,7 @@ Pure numerics (numpy only, no rclpy, no bag I/O). Conventions:
 from __future__ import annotations
 
 import itertools
+import operator
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
@@ -219,18 +220,18 @@ class JointStats:
     duration: float  # s
 
 
+_stat_values = operator.attrgetter(*(f.name for f in fields(JointStats)))  # JointStats -> tuple
+
+
 def _trapz(y: Arr, t: Arr) -> float:
     return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t))) if y.size > 1 else 0.0
 
 
-def _clipped_work(t: Arr, p: Arr) -> tuple[float, float]:
-    """Positive and negative work of power samples ``p``, splitting each interval at its
-    zero crossing so that sign changes between samples are integrated exactly (piecewise
-    linear power).
+def interval_work(p0: Arr, p1: Arr, dt: Arr) -> tuple[Arr, Arr]:
+    """Positive and negative work of each interval from power ``p0`` to ``p1`` over ``dt``
+    (elementwise), split at the zero crossing so that a sign change between samples is
+    integrated exactly (piecewise linear power).
     """
-    if p.size < 2:
-        return 0.0, 0.0
-    p0, p1, dt = p[:-1], p[1:], np.diff(t)
     same = p0 * p1 >= 0
     area = 0.5 * (p0 + p1) * dt
     pos = np.where(same & (p0 + p1 > 0), area, 0.0)
@@ -242,6 +243,14 @@ def _clipped_work(t: Arr, p: Arr) -> tuple[float, float]:
     a1 = 0.5 * p1 * (1.0 - frac) * dt
     pos += np.where(cross, np.maximum(a0, 0) + np.maximum(a1, 0), 0.0)
     neg += np.where(cross, np.minimum(a0, 0) + np.minimum(a1, 0), 0.0)
+    return pos, neg
+
+
+def _clipped_work(t: Arr, p: Arr) -> tuple[float, float]:
+    """Positive and negative work of power samples ``p`` (:func:`interval_work`, summed)."""
+    if p.size < 2:
+        return 0.0, 0.0
+    pos, neg = interval_work(p[:-1], p[1:], np.diff(t))
     return float(pos.sum()), float(neg.sum())
 
 
@@ -285,7 +294,7 @@ def stats_mean_sd(items: Sequence[JointStats]) -> tuple[JointStats, JointStats]:
     if not items:
         nan = [float("nan")] * len(fields(JointStats))
         return JointStats(*nan), JointStats(*nan)
-    a = np.array([[getattr(s, f.name) for f in fields(JointStats)] for s in items])
+    a = np.array([_stat_values(s) for s in items])
     sd = a.std(axis=0, ddof=1) if len(items) > 1 else np.zeros(a.shape[1])
     return JointStats(*a.mean(axis=0).tolist()), JointStats(*sd.tolist())
 
@@ -581,6 +590,7 @@ def size_actuators(
     segmentation: str = "",
     selections: Mapping[str, Selection] | None = None,
     cycle_cache: dict[tuple[int, float, float], JointStats] | None = None,
+    whole: Sequence[JointStats] | None = None,
 ) -> SizingResult:
     """Statistics, per-cycle statistics and motor selection for every joint.
 
@@ -588,7 +598,8 @@ def size_actuators(
     leg (``"right"``/``"left"``); a leg with fewer than two uses the other leg's, then the
     ``settings.window`` fallback, then the whole recording as a single cycle.
     ``selections`` (joint -> Selection) skips the motor search when it is already known;
-    ``cycle_cache`` keeps per-cycle statistics between calls on growing prefixes.
+    ``cycle_cache`` keeps per-cycle statistics between calls on growing prefixes; ``whole``
+    (``joints`` order) gives the whole-record statistics when they are already known.
     """
     t = np.asarray(t, dtype=float)
     tau, qd, qdd = (np.asarray(x, dtype=float).reshape(t.size, -1) for x in (tau, qd, qdd))
@@ -625,7 +636,8 @@ def size_actuators(
         mean, sd = stats_mean_sd(per)
         sel = (selections or {}).get(j) or select_motor(t, tau[:, i], qd[:, i], qdd[:, i],
                                                          settings)
-        out.append(JointSizing(j, joint_stats(t, tau[:, i], qd[:, i]), mean, sd, cycles, sel))
+        w = whole[i] if whole is not None else joint_stats(t, tau[:, i], qd[:, i])
+        out.append(JointSizing(j, w, mean, sd, cycles, sel))
     return SizingResult(out, how, settings, t, tau, qd, qdd)
 
 

@@ -39,7 +39,14 @@ from exo_dynamics.actuator_sizing import (
     size_actuators,
 )
 from exo_dynamics.model import COORDINATES, JOINTS, Biped
-from exo_dynamics.streaming_sizing import DemandChunk, demand_chunk, select_chunks
+from exo_dynamics.streaming_sizing import (
+    DemandChunk,
+    StatsChunk,
+    demand_chunk,
+    select_chunks,
+    stats_chunk,
+    whole_stats,
+)
 from exo_pipeline.gait_outputs import KinematicEventStep
 from exo_sensors import gait_events as ge
 from exo_sensors import gait_phase as gp
@@ -136,6 +143,7 @@ class _Chunk:
     t: np.ndarray
     rows: np.ndarray
     demand: DemandChunk
+    stats: StatsChunk
 
 
 @dataclass
@@ -143,9 +151,9 @@ class SizingStep:
     """Actuator sizing over the frames so far, after every completed right-leg stride.
 
     Frames are kept in chunks of about ``chunk`` s, closed at each sizing; each chunk's motor
-    demand is reduced once (:mod:`exo_dynamics.streaming_sizing`) and per-cycle statistics are
-    computed once, so a sizing costs the whole-record statistics over the frames kept (a few
-    ms a minute of frames) rather than a motor search over them. ``history``: seconds of
+    demand and statistics are reduced once (:mod:`exo_dynamics.streaming_sizing`) and
+    per-cycle statistics computed once, so a sizing costs little more than the percentiles
+    over the frames kept rather than a motor search over them. ``history``: seconds of
     frames kept (bounded memory live), trimmed one whole chunk at a time, so the statistics
     cover between ``history`` and ``history + chunk`` s; a bag shorter than that is sized
     exactly as offline. Heel strikes come from the plate detector with the sizing threshold
@@ -222,7 +230,8 @@ class SizingStep:
             prev = (float(last.t[-1]), r[:n], r[n : 2 * n], r[2 * n :])
         demand = demand_chunk(t, rows[:, :n], rows[:, n : 2 * n], rows[:, 2 * n :],
                               self.settings, prev)  # fmt: skip
-        self.chunks.append(_Chunk(t, rows, demand))
+        stats = stats_chunk(t, rows[:, :n], rows[:, n : 2 * n])
+        self.chunks.append(_Chunk(t, rows, demand, stats))
         self.pending_t, self.pending = [], []
         trimmed = False
         while len(self.chunks) > 1 and t[-1] - self.chunks[0].t[-1] > self.history:
@@ -252,9 +261,11 @@ class SizingStep:
             }
         self.published += 1
         picks = select_chunks([c.demand for c in self.chunks], self.settings)
+        whole = whole_stats([c.stats for c in self.chunks], t, a[:, :n], a[:, n : 2 * n])
         return size_actuators(
             t, a[:, :n], a[:, n : 2 * n], a[:, 2 * n :], JOINTS, self.settings, events,
             selections=dict(zip(JOINTS, picks, strict=True)), cycle_cache=self.cycle_cache,
+            whole=whole,
         )  # fmt: skip
 
 

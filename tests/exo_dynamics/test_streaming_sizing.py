@@ -1,5 +1,6 @@
 """Chunked motor search and the live sizing step against the whole-record formulations."""
 
+import dataclasses
 import itertools
 
 import numpy as np
@@ -7,7 +8,7 @@ import pytest
 
 from exo_dynamics import actuator_sizing as az
 from exo_dynamics.model import COORDINATES, JOINTS
-from exo_dynamics.streaming_sizing import demand_chunk, select_chunks
+from exo_dynamics.streaming_sizing import demand_chunk, select_chunks, stats_chunk, whole_stats
 from exo_pipeline.nodes.live_steps import SizingStep
 from exo_pipeline.sizing_report import DEFAULT_ACTUATORS
 
@@ -48,6 +49,43 @@ def _same(a, b):
         assert a.margins[k] == pytest.approx(v, rel=REL, abs=0.0), k
 
 
+def _same_stats(a, b):
+    """Whole-record statistics: sums to REL (their order differs), the rest exact."""
+    for f in dataclasses.fields(az.JointStats):
+        x, y = getattr(a, f.name), getattr(b, f.name)
+        if np.isnan(y):
+            assert np.isnan(x), f.name
+        else:
+            assert x == pytest.approx(y, rel=REL, abs=1e-12), f.name
+
+
+def _chunked(t, tau, qd, qdd, settings, bounds):
+    demand, stats = [], []
+    for a, b in itertools.pairwise(bounds):
+        prev = None if a == 0 else (t[a - 1], tau[a - 1], qd[a - 1], qdd[a - 1])
+        demand.append(demand_chunk(t[a:b], tau[a:b], qd[a:b], qdd[a:b], settings, prev))
+        stats.append(stats_chunk(t[a:b], tau[a:b], qd[a:b]))
+    return demand, stats
+
+
+def test_chunked_whole_stats_equal_joint_stats(settings):
+    """NaN samples (one joint without a finite sample in a whole chunk, one joint without
+    any), random chunk bounds, leading chunks dropped: ``joint_stats`` of the samples left.
+    """
+    t, tau, qd, qdd = _walk(3000)
+    bounds = [0, 1, 400, 401, 1000, 1700, 2999, 3000]
+    tau[400:1000, 2] = np.nan  # chunks 3 and 4 (400-1000) empty for joint 2
+    qd[::7, 4] = np.nan
+    tau[:, 5] = np.nan
+    _, stats = _chunked(t, tau, qd, qdd, settings, bounds)
+    for first in (0, 2, 3, 5):
+        k = bounds[first]
+        got = whole_stats(stats[first:], t[k:], tau[k:], qd[k:])
+        for j in range(6):
+            _same_stats(got[j], az.joint_stats(t[k:], tau[k:, j], qd[k:, j]))
+    assert got[5].duration == 0.0
+
+
 @pytest.mark.parametrize("first", [0, 4])
 def test_chunked_selection_equals_select_motor(settings, first):
     """Random chunk bounds (single-sample chunks included), with the leading ``first``
@@ -57,10 +95,7 @@ def test_chunked_selection_equals_select_motor(settings, first):
     rng = np.random.default_rng(7)
     cuts = sorted({*rng.choice(np.arange(1, t.size), 25, replace=False), 100, 101})
     bounds = [0, *cuts, t.size]
-    chunks = []
-    for a, b in itertools.pairwise(bounds):
-        prev = None if a == 0 else (t[a - 1], tau[a - 1], qd[a - 1], qdd[a - 1])
-        chunks.append(demand_chunk(t[a:b], tau[a:b], qd[a:b], qdd[a:b], settings, prev))
+    chunks, _ = _chunked(t, tau, qd, qdd, settings, bounds)
     k = bounds[first]
     got = select_chunks(chunks[first:], settings)
     kinds = set()
@@ -74,9 +109,11 @@ def test_chunked_selection_equals_select_motor(settings, first):
     assert kinds == {"none", "fits", "nothing fits"}  # every branch of the choice is checked
 
 
-def test_select_chunks_needs_chunks(settings):
+def test_chunk_combiners_need_chunks(settings):
     with pytest.raises(az.SizingError):
         select_chunks([], settings)
+    with pytest.raises(az.SizingError):
+        whole_stats([], np.zeros(0), np.zeros((0, 6)), np.zeros((0, 6)))
 
 
 def _frames(seconds, rate=1000.0, stride=1.1):
@@ -124,7 +161,7 @@ def test_sizing_step_history_is_whole_chunks_and_matches_size_actuators(settings
         for a, b in zip(res.joints, ref.joints, strict=True):
             assert a.cycles == b.cycles
             _same(a.selection.chosen, b.selection.chosen)
-            for s_a, s_b in ((a.whole, b.whole), (a.cycle_mean, b.cycle_mean)):
-                assert s_a == s_b  # the same frames, the same formula: bit for bit
+            assert a.cycle_mean == b.cycle_mean  # the same frames, the same formula: exact
+            _same_stats(a.whole, b.whole)
     assert seen >= 9
     assert step.frames <= (4.0 + 2 * 1.0) * 1000 + 1  # kept chunks and the open one
