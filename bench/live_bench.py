@@ -282,11 +282,15 @@ def start_suite(
     executor: str, hop: str = "direct", nodes: str | None = None, network: str = "loopback"
 ) -> tuple[subprocess.Popen, Path]:
     """``exo run`` on a Kalman copy of the demo config, IMUs monitored, the inverse-dynamics
-    node logging (publish time, stamp) of every torque to ``<tmp>/latency.bin``.
+    node logging (publish time, stamp) of every torque to ``<tmp>/latency.bin`` (``<tmp>`` on
+    ``/dev/shm`` when it exists).
     """
     cfg = yaml.safe_load((ROOT / "config" / "demo.yaml").read_text())
     cfg["kinematics"]["filter"] = "kalman"
-    tmp = Path(tempfile.mkdtemp(prefix="exo_bench_"))
+    # tmpfs when there is one: the suite writes its latency log from the torque path, and a
+    # write() into a disk file's page cache can block while the disk writes back
+    shm = Path("/dev/shm")
+    tmp = Path(tempfile.mkdtemp(prefix="exo_bench_", dir=shm if shm.is_dir() else None))
     path = tmp / "bench.yaml"
     path.write_text(yaml.safe_dump(cfg))
     imus = "[" + ",".join(IMUS) + "]"

@@ -70,6 +70,14 @@ class ActuatorSizingNode(ExoNode):
         )
         use_worker = self.param("worker", True, "size in a separate process (the second core)")
         period = self.param("batch_period", 0.05, "s between frame batches sent to the worker")
+        nice = self.param(
+            "worker_nice",
+            10,
+            "niceness the worker process adds to its own (0-19): sizing is not latency-bound, "
+            "so it yields the cores to the torque path",
+        )
+        if not 0 <= nice <= 19:
+            raise ValueError(f"worker_nice must be 0-19, got {nice}")
         self.settings = load_actuators(Path(path))
         self.summary: dict[str, Any] | None = None
         self.published = 0
@@ -90,7 +98,7 @@ class ActuatorSizingNode(ExoNode):
             self._conn, child = ctx.Pipe(duplex=False)
             self._proc = ctx.Process(
                 target=sizing_worker,
-                args=(self._inbox, child, self.settings, history),
+                args=(self._inbox, child, self.settings, history, nice),
                 daemon=True,
             )
             self._proc.start()

@@ -23,6 +23,7 @@ the offline *causal* variant:
 
 from __future__ import annotations
 
+import os
 from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -289,12 +290,16 @@ def packed_frame(t: float, tau: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
     return np.concatenate(([t], tau[i], qd[i], qdd[i], [fz[leg] for leg in ge.LEGS]))
 
 
-def sizing_worker(inbox: Any, conn: Any, settings: SizingSettings, history: float) -> None:
-    """A worker process's loop. ``inbox`` (a multiprocessing queue) brings batches of frames
-    (:func:`packed_frame` rows), ``"final"`` (size everything so far) or ``None`` (stop);
+def sizing_worker(
+    inbox: Any, conn: Any, settings: SizingSettings, history: float, nice: int = 0
+) -> None:
+    """A worker process's loop, ``nice`` added to its niceness first. ``inbox`` (a
+    multiprocessing queue) brings batches of frames (:func:`packed_frame` rows), ``"final"``
+    (size everything so far) or ``None`` (stop);
     ``conn`` takes ``("ack", frames)`` after each batch, ``("sizing", end or None, fields,
     summary)`` for every sizing and ``("error", message)`` for a final sizing that failed.
     """
+    os.nice(nice)
     step = SizingStep(settings, history)
     while True:
         item = inbox.get()

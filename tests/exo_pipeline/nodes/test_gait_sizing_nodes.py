@@ -140,3 +140,22 @@ def test_sizing_handoff_never_blocks_a_stalled_worker(ex, demo_config, rclpy_con
         time.sleep(0.02)
     assert node.acked == node.sent == node.stats.used[FRAMES] == 20_000
     assert node.worker_lag() == 0.0
+
+
+def test_sizing_worker_runs_niced_and_bad_niceness_is_refused(ex, demo_config, rclpy_context):
+    """The worker lowers its own priority by ``worker_nice`` (default 10) once it runs; a
+    niceness outside 0-19 is a clear error.
+    """
+    import os
+    import time
+
+    node = ex(ActuatorSizingNode(demo_config, context=rclpy_context))
+    want = min(os.getpriority(os.PRIO_PROCESS, 0) + 10, 19)
+    end = time.monotonic() + 20
+    while os.getpriority(os.PRIO_PROCESS, node._proc.pid) != want and time.monotonic() < end:
+        time.sleep(0.05)
+    assert os.getpriority(os.PRIO_PROCESS, node._proc.pid) == want
+    with pytest.raises(ValueError, match="worker_nice"):
+        ActuatorSizingNode(
+            demo_config, context=rclpy_context, cli_args=["--ros-args", "-p", "worker_nice:=25"]
+        )
