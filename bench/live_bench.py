@@ -29,6 +29,7 @@ shm``); ``--bench-nice N`` lowers this load generator's priority after the suite
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import os
 import random
@@ -130,6 +131,12 @@ def proc_cpu_seconds(pids: list[int]) -> float:
     return total
 
 
+def steal_seconds() -> float:
+    """CPU time the hypervisor gave other guests (``/proc/stat`` steal, all CPUs), s."""
+    fields = Path("/proc/stat").read_text().split("\n", 1)[0].split()
+    return int(fields[8]) / os.sysconf("SC_CLK_TCK")
+
+
 def child_pids(pids: list[int]) -> list[int]:
     """Child processes of ``pids`` (the suite's sizing worker), from ``/proc``."""
     out: list[int] = []
@@ -229,6 +236,7 @@ class Bench:
         rcvbuf0 = udp_rcvbuf_errors()
         rss = [(0.0, proc_rss_mb(pids))]
         kid_rss = [(0.0, proc_rss_mb(kids))]
+        steal = [(0.0, steal_seconds())]
         late = 0
         start = time.monotonic() + 0.01
         wall_ns0 = time.time_ns()
@@ -244,6 +252,7 @@ class Bench:
             if k * period >= next_rss:
                 rss.append((k * period, proc_rss_mb(pids)))
                 kid_rss.append((k * period, proc_rss_mb(kids)))
+                steal.append((k * period, steal_seconds()))
                 next_rss += sample_every
         self.spin_until(time.monotonic() + 1.0)  # drain
         wall_ns = (wall_ns0, time.time_ns())
@@ -252,6 +261,7 @@ class Bench:
         kid_cpu = proc_cpu_seconds(kids) - kid_cpu0
         rss.append((seconds, proc_rss_mb(pids)))
         kid_rss.append((seconds, proc_rss_mb(kids)))
+        steal.append((seconds, steal_seconds()))
         rcvbuf1 = udp_rcvbuf_errors()
         lat = np.array(self.latency) * 1e3
         return {
@@ -272,6 +282,12 @@ class Bench:
             "worker_cpu_percent": 100 * kid_cpu / wall,  # the sizing worker, not in suite's
             "worker_rss_mb": kid_rss,
             "ticks_late": late,
+            # % of the machine's CPU time taken by the hypervisor, per sample interval
+            "steal_percent": [
+                (t1, 100 * (s1 - s0) / max(t1 - t0, 1e-9) / (os.cpu_count() or 1))
+                for (t0, s0), (t1, s1) in itertools.pairwise(steal)
+            ],
+            "steal_percent_run": 100 * (steal[-1][1] - steal[0][1]) / wall / (os.cpu_count() or 1),
             "bench_gc": dict(BENCH_GC.values()),
             "udp_rcvbuf_errors": None if rcvbuf0 is None else rcvbuf1 - rcvbuf0,
             "rss_mb": rss,
@@ -461,7 +477,8 @@ def main() -> int:
             results["runs"].append(r)
             print(
                 table([r]).splitlines()[-1],
-                f"bench CPU {r['bench_cpu_percent']:.0f}%, sizing worker CPU "
+                f"bench CPU {r['bench_cpu_percent']:.0f}%, CPU steal "
+                f"{r['steal_percent_run']:.1f}%, sizing worker CPU "
                 f"{r['worker_cpu_percent']:.0f}% RSS {r['worker_rss_mb'][-1][1]:.0f} MB, "
                 f"sizing {r['suite_sizing']}, "
                 f"late ticks {r['ticks_late']}, bench {r['bench_gc']}, UDP receive-buffer drops "
@@ -487,6 +504,10 @@ def main() -> int:
                 + ", ".join(f"{t:.0f}s:{m:.1f}" for t, m in soak["rss_mb"])
             )
             print(f"suite garbage collector: {soak['suite_gc']}")
+            print(
+                f"CPU steal {soak['steal_percent_run']:.1f}% of the machine; per 30 s: "
+                + ", ".join(f"{t:.0f}s:{x:.1f}" for t, x in soak["steal_percent"])
+            )
             print(
                 f"sizing worker: CPU {soak['worker_cpu_percent']:.0f}%, RSS MB "
                 + ", ".join(f"{t:.0f}s:{m:.1f}" for t, m in soak["worker_rss_mb"])
