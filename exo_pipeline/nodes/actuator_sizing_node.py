@@ -8,13 +8,14 @@ over everything when the frames stop for ``idle_publish`` seconds (the end of a 
 :class:`exo_pipeline.nodes.live_steps.SizingStep` over ``exo_dynamics.actuator_sizing``.
 
 Frames come in-process from the inverse-dynamics node (``exo run`` wires :meth:`on_frame`).
-The step reduces each second of frames once for the motor search and sizes the frames kept
-after every stride (about 70 ms a stride with a full 120-s history and
+The step reduces each second of frames once (motor search and statistics) and sizes the
+frames kept after every stride (about 40 ms a stride with a full 120-s history and
 ``config/actuators.yaml``; ``bench/sizing_cost.py``), too long for the executor that carries
 the torques, so by default (``worker: true``) the step runs in a separate process (the second
-core). The node puts the frames in batches every ``batch_period`` s on a multiprocessing
-queue (its feeder thread writes them, so the timer never blocks) and publishes what comes
-back; the frames sent but not yet stepped by the worker are reported as its backlog.
+core, at ``worker_nice``). The node puts the frames in batches every ``batch_period`` s on a
+multiprocessing queue (its feeder thread writes them, so the timer never blocks) and
+publishes what comes back; the frames sent but not yet stepped by the worker are reported as
+its backlog.
 """
 
 from __future__ import annotations
