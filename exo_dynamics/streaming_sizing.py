@@ -18,9 +18,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
 from exo_dynamics.actuator_sizing import (
+    Arr,
     JointStats,
     Selection,
     SizingError,
@@ -29,8 +29,6 @@ from exo_dynamics.actuator_sizing import (
     choose,
     interval_work,
 )
-
-Arr = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
