@@ -413,13 +413,8 @@ def evaluate(t: ArrayLike, tau: ArrayLike, qd: ArrayLike, qdd: ArrayLike, motor:
     span = float(t[-1] - t[0]) if t.size > 1 else 0.0
     rms = np.sqrt(_trapz(tau_m**2, t) / span) if span > 0 else float(np.abs(tau_m).max())
     peak, speed = float(np.abs(tau_m).max()), float(np.abs(w_m).max())
-    margins = {
-        "continuous_torque": _margin(motor.rated_torque, rms),
-        "peak_torque": _margin(motor.peak_torque, peak),
-        "speed": _margin(motor.no_load_speed, speed),
-        "envelope": _margin(motor.peak_envelope(w_m), np.abs(tau_m)),
-    }
-    return Candidate(motor, float(ratio), eta, float(rms), peak, speed, margins)
+    envelope = _margin(motor.peak_envelope(w_m), np.abs(tau_m))
+    return candidate(motor, float(ratio), eta, float(rms), peak, speed, envelope)
 
 
 def evaluate_ratios(t: ArrayLike, tau: ArrayLike, qd: ArrayLike, qdd: ArrayLike, motor: Motor,

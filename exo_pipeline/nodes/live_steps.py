@@ -135,10 +135,17 @@ class GaitStep:
         cadence = self.phase.cadence()
         return GaitFrame(t, events, phases, activity, a_phase, a_frac, cadence)
 
+
+def _split(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """tau, qd, qdd of sizing rows (their last axis: tau, qd, qdd of ``JOINTS``)."""
+    n = len(JOINTS)
+    return rows[..., :n], rows[..., n : 2 * n], rows[..., 2 * n :]
+
+
 @dataclass
 class _Chunk:
-    """Frames of one chunk (``rows``: tau, qd, qdd of JOINTS) and their motor-demand
-    reductions.
+    """Frames of one chunk (``rows``: tau, qd, qdd of JOINTS) and their reductions (motor
+    demand, statistics).
     """
 
     t: np.ndarray
@@ -218,20 +225,20 @@ class SizingStep:
         return end, self.size(end)
 
     def _close(self) -> None:
-        """Close the open chunk (reduce its motor demand), then trim the history."""
+        """Close the open chunk (reduce its motor demand and statistics), then trim the
+        history.
+        """
         if not self.pending_t:
             return
-        n = len(JOINTS)
         t = np.array(self.pending_t)
-        rows = np.array(self.pending).reshape(t.size, 3 * n)
+        rows = np.array(self.pending).reshape(t.size, 3 * len(JOINTS))
         prev = None
         if self.chunks:
             last = self.chunks[-1]
-            r = last.rows[-1]
-            prev = (float(last.t[-1]), r[:n], r[n : 2 * n], r[2 * n :])
-        demand = demand_chunk(t, rows[:, :n], rows[:, n : 2 * n], rows[:, 2 * n :],
-                              self.settings, prev)  # fmt: skip
-        stats = stats_chunk(t, rows[:, :n], rows[:, n : 2 * n])
+            prev = (float(last.t[-1]), *_split(last.rows[-1]))
+        tau, qd, qdd = _split(rows)
+        demand = demand_chunk(t, tau, qd, qdd, self.settings, prev)
+        stats = stats_chunk(t, tau, qd)
         self.chunks.append(_Chunk(t, rows, demand, stats))
         self.pending_t, self.pending = [], []
         trimmed = False
@@ -251,8 +258,7 @@ class SizingStep:
         if not self.chunks:
             raise SizingError("no frames to size")
         t = np.concatenate([c.t for c in self.chunks])
-        a = np.concatenate([c.rows for c in self.chunks])
-        n = len(JOINTS)
+        tau, qd, qdd = _split(np.concatenate([c.rows for c in self.chunks]))
         events = None
         if self.loaded:
             lim = np.inf if end is None else end
@@ -262,9 +268,9 @@ class SizingStep:
             }
         self.published += 1
         picks = select_chunks([c.demand for c in self.chunks], self.settings)
-        whole = whole_stats([c.stats for c in self.chunks], t, a[:, :n], a[:, n : 2 * n])
+        whole = whole_stats([c.stats for c in self.chunks], t, tau, qd)
         return size_actuators(
-            t, a[:, :n], a[:, n : 2 * n], a[:, 2 * n :], JOINTS, self.settings, events,
+            t, tau, qd, qdd, JOINTS, self.settings, events,
             selections=dict(zip(JOINTS, picks, strict=True)), cycle_cache=self.cycle_cache,
             whole=whole,
         )  # fmt: skip
