@@ -58,12 +58,14 @@ from rclpy.context import Context  # noqa: E402
 from rclpy.experimental import EventsExecutor  # noqa: E402
 from sensor_msgs.msg import Imu, JointState  # noqa: E402
 
+from exo_dynamics.gait_reference import normal_gait  # noqa: E402
 from exo_msgs_py import topics  # noqa: E402
 from exo_msgs_py.typestore import get_typestore  # noqa: E402
 from exo_pipeline.nodes.base import output_qos, sensor_qos  # noqa: E402
 from exo_pipeline.nodes.gc_pauses import PROCESS as BENCH_GC  # noqa: E402
 from exo_pipeline.nodes.gc_pauses import freeze_startup  # noqa: E402
 from exo_pipeline.nodes.play import read_raw  # noqa: E402
+from exo_pipeline.synth_bag import SynthSettings, write_synthetic  # noqa: E402
 
 IMUS = ("pelvis", "thigh_r", "shank_r", "thigh_l")
 STAMP = struct.Struct("<iI")
@@ -71,17 +73,38 @@ BAG = ROOT / "bags" / "walk_5kmh"
 LATENCY_LOG = "latency.bin"
 
 
-def templates() -> dict[str, list[bytes]]:
-    """Raw CDR samples per input topic, in publication order within a tick: a gait cycle of
-    the demo bag's joint states, then of its plates, then one IMU sample per IMU.
+def walk_bag(rate: float) -> Path:
+    """A synthetic 5 km/h walk (``exo synth``'s, the demo bag's subject) with joint states
+    and plates sampled at ``rate`` Hz, nine whole strides long so that it loops without a
+    jump; written once per rate under the temporary directory and reused.
     """
+    bag = Path(tempfile.gettempdir()) / f"exo_bench_walk_{rate:g}hz"
+    if not (bag / "metadata.yaml").exists():
+        stride = normal_gait(5.0, 1.78).stride_time
+        n = round(9 * stride * rate)
+        tmp = bag.with_name(bag.name + f".{os.getpid()}")
+        write_synthetic(tmp, SynthSettings(duration=n / rate, rate=rate, plate_rate=rate))
+        tmp.rename(bag)
+    return bag
+
+
+def templates(rate: float | None = None) -> dict[str, list[bytes]]:
+    """Raw CDR samples per input topic, in publication order within a tick: the joint
+    states, then the plates, then one IMU sample per IMU.
+
+    ``rate``: the walk of :func:`walk_bag` at that rate, so a stride lasts its real 1.04 s
+    at any tick rate. None: the demo bag's 100 Hz frames, one per tick whatever the rate (at
+    1 kHz the walk then runs 10 times too fast, as the bench did until session 6).
+    """
+    bag = BAG if rate is None else walk_bag(rate)
     out: dict[str, list[bytes]] = {}
     for m in read_raw(
-        BAG, [topics.JOINT_STATES_MEASURED, *map(topics.forceplate_wrench, ("right", "left"))]
+        bag, [topics.JOINT_STATES_MEASURED, *map(topics.forceplate_wrench, ("right", "left"))]
     ):
         out.setdefault(m.topic, []).append(m.raw)
     order = [topics.JOINT_STATES_MEASURED, *(k for k in sorted(out) if "forceplate" in k)]
-    out = {k: out[k][:: 10 if "forceplate" in k else 1] for k in order}  # 100 Hz cycles
+    every = 10 if rate is None else 1  # the demo bag's plates are at 1 kHz
+    out = {k: out[k][:: every if "forceplate" in k else 1] for k in order}
     ts = get_typestore()
     t = ts.types
     imu = t["sensor_msgs/msg/Imu"](
@@ -166,11 +189,13 @@ def proc_rss_mb(pids: list[int]) -> float:
 class Bench:
     """Publishers, the torque subscriber and the suite's diagnostics."""
 
-    def __init__(self, context: Context) -> None:
+    def __init__(self, context: Context, real_time_walk: bool = True) -> None:
         self.node = rclpy.create_node("exo_live_bench", context=context)
         self.executor = EventsExecutor(context=context)
         self.executor.add_node(self.node)
-        self.tpl = templates()
+        self.real_time_walk = real_time_walk
+        self._tpl: dict[float | None, dict[str, list[bytes]]] = {}
+        self.tpl = self.templates(None)
         self.pubs = {
             topic: self.node.create_publisher(
                 Imu
@@ -190,6 +215,13 @@ class Bench:
             JointState, topics.JOINT_TORQUES, self.on_torque, output_qos(1000), raw=True
         )
         self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self.on_diag, 10)
+
+    def templates(self, rate: float | None) -> dict[str, list[bytes]]:
+        """The samples for ``rate`` (see :func:`templates`), built once per rate."""
+        key = rate if self.real_time_walk else None
+        if key not in self._tpl:
+            self._tpl[key] = templates(key)
+        return self._tpl[key]
 
     def on_torque(self, raw: bytes) -> None:
         """Record one torque message's latency."""
@@ -228,7 +260,8 @@ class Bench:
         self.latency, self.received = [], 0
         period = 1.0 / rate
         n_ticks = int(seconds * rate)
-        cycles = {k: len(v) for k, v in self.tpl.items()}
+        tpl = self.templates(rate)
+        cycles = {k: len(v) for k, v in tpl.items()}
         kids = child_pids(pids)
         cpu0, wall0 = proc_cpu_seconds(pids), time.monotonic()
         kid_cpu0 = proc_cpu_seconds(kids)
@@ -248,7 +281,7 @@ class Bench:
             self.spin_until(target)
             ns = time.time_ns()
             for topic, pub in self.pubs.items():
-                pub.publish(stamped(self.tpl[topic][k % cycles[topic]], ns))
+                pub.publish(stamped(tpl[topic][k % cycles[topic]], ns))
             if k * period >= next_rss:
                 rss.append((k * period, proc_rss_mb(pids)))
                 kid_rss.append((k * period, proc_rss_mb(kids)))
@@ -424,6 +457,13 @@ def main() -> int:
         help="niceness of this load generator (set after the suite starts, so the suite keeps "
         "0): sensors run on their own hardware in a real rig; here they share the suite's cores",
     )
+    ap.add_argument(
+        "--demo-frames",
+        action="store_true",
+        help="send the demo bag's 100 Hz frames one per tick at every rate (the walk then runs "
+        "rate/100 times too fast; the bench before session 6) instead of a synthetic walk "
+        "sampled at the tick rate",
+    )
     ap.add_argument("--out", help="write the results as JSON here")
     ap.add_argument(
         "--latency-out",
@@ -449,7 +489,7 @@ def main() -> int:
         os.nice(args.bench_nice)  # before rclpy.init: the DDS threads inherit it
     context = Context()
     rclpy.init(context=context)
-    bench = Bench(context)
+    bench = Bench(context, real_time_walk=not args.demo_frames)
     freeze_startup()  # the load generator's own collections must not stall its ticks
     results: dict = {
         "executor": args.executor,
@@ -462,11 +502,14 @@ def main() -> int:
         "runs": [],
         "soak": None,
         "cpus": os.cpu_count(),
+        "walk": "demo bag frames, one per tick" if args.demo_frames else "real time",
     }
     try:
         if not bench.wait_matched():
             print("suite did not come up", file=sys.stderr)
             return 1
+        for rate in {100.0, *args.rates, args.soak_rate or max(args.rates)}:
+            bench.templates(rate)  # synthesized (once per rate) before any timed run
         bench.run(100, 2.0, pids)  # warm-up
         held = None
         for rate in args.rates:

@@ -64,7 +64,7 @@ def main() -> int:
     nodes = build_nodes(cfg, ctx, only=tuple(args.nodes.split(",")))
     js, idn = nodes[:2]
     timers = [n._tick for n in nodes if hasattr(n, "_tick")]
-    tpl = templates()
+    tpl = templates(1000.0)  # a walk sampled at 1 kHz, as live_bench sends at 1 kHz
     plates = [k for k in tpl if "forceplate" in k]
     states = tpl[topics.JOINT_STATES_MEASURED]
     n = (args.blocks + 2) * args.ticks

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from exo_dynamics.model import Biped, foot_points
+from exo_dynamics.model import Biped
 from exo_msgs_py import topics
 from exo_msgs_py.convert import fill_stamp, sec_to_ns
 from exo_sensors import gait_events as ge
@@ -127,18 +127,21 @@ class KinematicEventStep:
 
     def step(self, t: float, q: np.ndarray) -> list[ge.GaitEvent]:
         """Feed one frame (``COORDINATES`` order); the events it confirms."""
-        p = foot_points(self.biped, self.biped.to_pin(q))
+        b = self.biped
+        model, data, place = b.model, b.data, pin.updateFramePlacement
+        pin.forwardKinematics(model, data, b.to_pin(q))  # then only the six foot frames
+        x = {name: place(model, data, fid).translation[0] for name, fid in b.frame.items()}
         out: list[ge.GaitEvent] = []
         for leg, det in self.detectors.items():
             me, other, hip = _SIDE[leg]
             shank = q[2] + q[hip] - q[hip + 1]
             out += det.step(
                 t,
-                p[f"heel_{me}"][0],
-                p[f"toe_{me}"][0],
+                x[f"heel_{me}"],
+                x[f"toe_{me}"],
                 q[0],
-                p[f"sole_{me}"][0],
-                p[f"sole_{other}"][0],
+                x[f"sole_{me}"],
+                x[f"sole_{other}"],
                 shank,
                 shank + q[hip + 2],
             )

@@ -28,7 +28,6 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 from exo_msgs.msg import ActuatorSizing
 from rclpy.parameter import Parameter
 
@@ -41,7 +40,7 @@ from exo_pipeline.nodes.gait_phase_node import FRAMES, _time
 from exo_pipeline.nodes.live_steps import (
     SizingStep,
     foot_fz,
-    packed_frame,
+    packed_batch,
     sizing_fields,
     sizing_worker,
 )
@@ -83,7 +82,7 @@ class ActuatorSizingNode(ExoNode):
         self.summary: dict[str, Any] | None = None
         self.published = 0
         self.errors = 0
-        self._batch: list[np.ndarray] = []
+        self._batch: list[tuple[float, Any, Any, Any, float, float]] = []
         self._last_frame: tuple[float, Any] | None = None  # monotonic time, stamp
         self._idle_done = True
         self.pub = self.create_publisher(ActuatorSizing, topics.ACTUATOR_SIZING, self.output_qos)
@@ -111,14 +110,16 @@ class ActuatorSizingNode(ExoNode):
     def on_frame(self, est: Estimate, out: TorqueResult, stamp: Any) -> None:
         """Queue one frame for the sizing step (inline mode: step it now)."""
         self.stats.received[FRAMES] += 1
-        fz = {leg: foot_fz(out.loads, leg) for leg in ge.LEGS}
+        fz = [foot_fz(out.loads, leg) for leg in ge.LEGS]
         self.stats.used[FRAMES] += 1
         self._last_frame, self._idle_done = (time.monotonic(), stamp), False
         if self.step is None:
-            self._batch.append(packed_frame(est.t, out.tau, est.qd, est.qdd, fz))
+            self._batch.append((est.t, out.tau, est.qd, est.qdd, *fz))
             return
         try:
-            done = self.step.step(est.t, out.tau, est.qd, est.qdd, fz)
+            done = self.step.step(
+                est.t, out.tau, est.qd, est.qdd, dict(zip(ge.LEGS, fz, strict=True))
+            )
         except Exception as exc:  # bad input is counted, never fatal
             self.errors += 1
             self.stats.notes[f"sizing step failed: {type(exc).__name__}"] += 1
@@ -137,7 +138,7 @@ class ActuatorSizingNode(ExoNode):
         )
         if self._inbox is not None:
             if self._batch:
-                self._inbox.put(np.array(self._batch))
+                self._inbox.put(packed_batch(self._batch))
                 self.sent += len(self._batch)
                 self._unacked.append((time.monotonic(), self.sent))
                 self._batch = []

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import os
 from collections import deque
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -93,6 +93,7 @@ class GaitStep:
     stepped: bool = False  # a toe off in the phase source: not a sit-to-stand
     sts_z0: float = np.inf  # COM height at the detected start of a rise
     frames: int = 0
+    _cadence: float | None = None  # of the strides so far (recomputed after events)
 
     def __post_init__(self) -> None:
         self.kin = KinematicEventStep(self.biped)
@@ -131,9 +132,12 @@ class GaitStep:
             if not self.stepped and rose and (state in ss.PHASES or state == ss.STANDING):
                 activity, a_phase = "sit_to_stand", state
                 a_frac = 1.0 if state == ss.STANDING else 0.0
-        events = sorted(plate + kin, key=lambda e: e.detected)
-        cadence = self.phase.cadence()
-        return GaitFrame(t, events, phases, activity, a_phase, a_frac, cadence)
+        events = plate + kin
+        if plate and kin:
+            events.sort(key=lambda e: e.detected)
+        if events or self._cadence is None:  # the strides change only with an event
+            self._cadence = self.phase.cadence()
+        return GaitFrame(t, events, phases, activity, a_phase, a_frac, self._cadence)
 
 
 def _split(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -287,20 +291,24 @@ def sizing_fields(res: SizingResult) -> dict[str, Any]:
     return dict(vars(fill_message(SimpleNamespace(), res)))
 
 
-def packed_frame(t: float, tau: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
-                 fz: Mapping[str, float]) -> np.ndarray:
-    """One frame as the worker takes it: t, tau, qd, qdd of ``JOINTS``, then the vertical
-    foot forces of ``ge.LEGS`` (21 floats; a batch is one (n, 21) array, cheap to pickle).
+def packed_batch(
+    frames: Sequence[tuple[float, np.ndarray, np.ndarray, np.ndarray, float, float]],
+) -> np.ndarray:
+    """Frames (t, tau, qd, qdd in ``COORDINATES`` order, then the vertical foot forces of
+    ``ge.LEGS``) as the worker takes them: one (n, 21) array of t, tau, qd, qdd of
+    ``JOINTS`` and the two forces, cheap to pickle. Packed a batch at a time, so that a
+    frame costs the node only a tuple.
     """
+    t, tau, qd, qdd, fz_r, fz_l = (np.asarray(c, float) for c in zip(*frames, strict=True))
     i = _JOINT_IDX
-    return np.concatenate(([t], tau[i], qd[i], qdd[i], [fz[leg] for leg in ge.LEGS]))
+    return np.column_stack((t, tau[:, i], qd[:, i], qdd[:, i], fz_r, fz_l))
 
 
 def sizing_worker(
     inbox: Any, conn: Any, settings: SizingSettings, history: float, nice: int = 0
 ) -> None:
     """A worker process's loop, ``nice`` added to its niceness first. ``inbox`` (a
-    multiprocessing queue) brings batches of frames (:func:`packed_frame` rows), ``"final"``
+    multiprocessing queue) brings batches of frames (:func:`packed_batch` arrays), ``"final"``
     (size everything so far) or ``None`` (stop);
     ``conn`` takes ``("ack", frames)`` after each batch, ``("sizing", end or None, fields,
     summary)`` for every sizing and ``("error", message)`` for a final sizing that failed.

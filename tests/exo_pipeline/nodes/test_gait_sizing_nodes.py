@@ -159,3 +159,20 @@ def test_sizing_worker_runs_niced_and_bad_niceness_is_refused(ex, demo_config, r
         ActuatorSizingNode(
             demo_config, context=rclpy_context, cli_args=["--ros-args", "-p", "worker_nice:=25"]
         )
+
+
+def test_packed_batch_layout():
+    """A batch's rows are t, tau, qd, qdd of JOINTS, then the right and left foot forces."""
+    from exo_dynamics.model import COORDINATES, JOINTS
+    from exo_pipeline.nodes.live_steps import packed_batch
+
+    rng = np.random.default_rng(3)
+    frames = [
+        (0.001 * k, *(rng.normal(size=len(COORDINATES)) for _ in range(3)), 10.0 * k, -k)
+        for k in range(5)
+    ]
+    got = packed_batch(frames)
+    i = [COORDINATES.index(j) for j in JOINTS]
+    for row, (t, tau, qd, qdd, fr, fl) in zip(got, frames, strict=True):
+        np.testing.assert_array_equal(row, [t, *tau[i], *qd[i], *qdd[i], fr, fl])
+    assert got.shape == (5, 1 + 3 * len(JOINTS) + 2)
