@@ -270,6 +270,7 @@ class Bench:
         rss = [(0.0, proc_rss_mb(pids))]
         kid_rss = [(0.0, proc_rss_mb(kids))]
         steal = [(0.0, steal_seconds())]
+        cpu_samples = [(0.0, cpu0)]
         late = 0
         start = time.monotonic() + 0.01
         wall_ns0 = time.time_ns()
@@ -286,6 +287,7 @@ class Bench:
                 rss.append((k * period, proc_rss_mb(pids)))
                 kid_rss.append((k * period, proc_rss_mb(kids)))
                 steal.append((k * period, steal_seconds()))
+                cpu_samples.append((k * period, proc_cpu_seconds(pids)))
                 next_rss += sample_every
         self.spin_until(time.monotonic() + 1.0)  # drain
         wall_ns = (wall_ns0, time.time_ns())
@@ -295,6 +297,7 @@ class Bench:
         rss.append((seconds, proc_rss_mb(pids)))
         kid_rss.append((seconds, proc_rss_mb(kids)))
         steal.append((seconds, steal_seconds()))
+        cpu_samples.append((seconds, cpu + cpu0))
         rcvbuf1 = udp_rcvbuf_errors()
         lat = np.array(self.latency) * 1e3
         return {
@@ -319,6 +322,11 @@ class Bench:
             "steal_percent": [
                 (t1, 100 * (s1 - s0) / max(t1 - t0, 1e-9) / (os.cpu_count() or 1))
                 for (t0, s0), (t1, s1) in itertools.pairwise(steal)
+            ],
+            # the suite's CPU per sample interval: the same work costs more when the host is slow
+            "suite_cpu_percent_windows": [
+                (t1, 100 * (c1 - c0) / max(t1 - t0, 1e-9))
+                for (t0, c0), (t1, c1) in itertools.pairwise(cpu_samples)
             ],
             "steal_percent_run": 100 * (steal[-1][1] - steal[0][1]) / wall / (os.cpu_count() or 1),
             "bench_gc": dict(BENCH_GC.values()),
@@ -550,6 +558,10 @@ def main() -> int:
             print(
                 f"CPU steal {soak['steal_percent_run']:.1f}% of the machine; per 30 s: "
                 + ", ".join(f"{t:.0f}s:{x:.1f}" for t, x in soak["steal_percent"])
+            )
+            print(
+                "suite CPU % per 30 s: "
+                + ", ".join(f"{t:.0f}s:{x:.0f}" for t, x in soak["suite_cpu_percent_windows"])
             )
             print(
                 f"sizing worker: CPU {soak['worker_cpu_percent']:.0f}%, RSS MB "

@@ -56,6 +56,12 @@ def main() -> int:
     ap.add_argument("--ticks", type=int, default=2000, help="per block")
     ap.add_argument("--profile", action="store_true")
     ap.add_argument("--nodes", default="joint_state,inverse_dynamics", help="suite subset")
+    ap.add_argument(
+        "--demo-frames",
+        action="store_true",
+        help="the demo bag's 100 Hz frames one per tick (the walk 10 times too fast; the "
+        "inputs of this script until session 5) instead of the 1 kHz walk",
+    )
     args = ap.parse_args()
     cfg = yaml.safe_load((ROOT / "config" / "demo.yaml").read_text())
     cfg["kinematics"]["filter"] = "kalman"
@@ -64,7 +70,7 @@ def main() -> int:
     nodes = build_nodes(cfg, ctx, only=tuple(args.nodes.split(",")))
     js, idn = nodes[:2]
     timers = [n._tick for n in nodes if hasattr(n, "_tick")]
-    tpl = templates(1000.0)  # a walk sampled at 1 kHz, as live_bench sends at 1 kHz
+    tpl = templates(None if args.demo_frames else 1000.0)  # as live_bench sends at 1 kHz
     plates = [k for k in tpl if "forceplate" in k]
     states = tpl[topics.JOINT_STATES_MEASURED]
     n = (args.blocks + 2) * args.ticks
