@@ -170,10 +170,13 @@ def child_pids(pids: list[int]) -> list[int]:
 
 
 def sizing_diag(diag: dict[str, str]) -> dict[str, str]:
-    """The sizing node's diagnostics (worker backlog, sizings published, frames kept)."""
+    """The sizing node's diagnostics (worker backlog, sizings published, frames kept) and the
+    inverse-dynamics node's frames held back from the gait and sizing nodes.
+    """
     keep = ("backlog", "sizings", "frames kept", "cycles")
     return {k: v for k, v in diag.items()
-            if k.startswith("exo_actuator_sizing") and any(w in k for w in keep)}  # fmt: skip
+            if (k.startswith("exo_actuator_sizing") and any(w in k for w in keep))
+            or "frames held" in k}  # fmt: skip
 
 
 def proc_rss_mb(pids: list[int]) -> float:
@@ -336,11 +339,15 @@ class Bench:
 
 
 def start_suite(
-    executor: str, hop: str = "direct", nodes: str | None = None, network: str = "loopback"
+    executor: str,
+    hop: str = "direct",
+    nodes: str | None = None,
+    network: str = "loopback",
+    params: tuple[str, ...] = (),
 ) -> tuple[subprocess.Popen, Path]:
     """``exo run`` on a Kalman copy of the demo config, IMUs monitored, the inverse-dynamics
     node logging (publish time, stamp) of every torque to ``<tmp>/latency.bin`` (``<tmp>`` on
-    ``/dev/shm`` when it exists).
+    ``/dev/shm`` when it exists); ``params``: more ``node:name:=value`` parameters.
     """
     cfg = yaml.safe_load((ROOT / "config" / "demo.yaml").read_text())
     cfg["kinematics"]["filter"] = "kalman"
@@ -370,6 +377,7 @@ def start_suite(
         f"exo_joint_state:monitored_imus:={imus}",
         "-p",
         f"exo_inverse_dynamics:latency_log:={tmp / LATENCY_LOG}",
+        *(a for p in params for a in ("-p", p)),
         "--log-level",
         "warn",
     ]
@@ -472,6 +480,14 @@ def main() -> int:
         "rate/100 times too fast; the bench before session 6) instead of a synthetic walk "
         "sampled at the tick rate",
     )
+    ap.add_argument(
+        "--suite-param",
+        action="append",
+        default=[],
+        metavar="NODE:NAME:=VALUE",
+        help="a parameter for exo run (--ros-args -p), e.g. "
+        "exo_inverse_dynamics:hold_frames_after:=0.0; repeatable",
+    )
     ap.add_argument("--out", help="write the results as JSON here")
     ap.add_argument(
         "--latency-out",
@@ -484,10 +500,13 @@ def main() -> int:
     if args.processes == 2:
         args.hop, args.nodes = "dds", "joint_state,inverse_dynamics"
         started = [
-            start_suite(args.executor, "dds", n, network) for n in args.nodes.split(",")
+            start_suite(args.executor, "dds", n, network, tuple(args.suite_param))
+            for n in args.nodes.split(",")
         ]
     else:
-        started = [start_suite(args.executor, args.hop, args.nodes, network)]
+        started = [
+            start_suite(args.executor, args.hop, args.nodes, network, tuple(args.suite_param))
+        ]
     procs = [p for p, _ in started]
     pids = [p.pid for p in procs]
     if args.pin:
@@ -511,6 +530,7 @@ def main() -> int:
         "soak": None,
         "cpus": os.cpu_count(),
         "walk": "demo bag frames, one per tick" if args.demo_frames else "real time",
+        "suite_params": args.suite_param,
     }
     try:
         if not bench.wait_matched():

@@ -48,6 +48,7 @@ _REORDER = np.array([COORDINATES.index(c) for c in TORQUE_NAMES])
 _HEAD = struct.Struct("<iII")  # after the encapsulation: stamp sec, nanosec, frame_id length
 _WRENCH = struct.Struct("<6d")
 _LATENCY = struct.Struct("<qq")  # publish time, input stamp (ns)
+HAND_IDLE = 0.05  # s without frames after which held frames go to the listeners
 
 
 def decode_wrench(raw: bytes) -> tuple[float, tuple[float, ...]]:
@@ -117,6 +118,23 @@ class InverseDynamicsNode(ExoNode):
         self.step_seconds = 0.0
         # In-process consumers of every frame (gait phase, sizing): (estimate, result, stamp).
         self.frame_listeners: list[Callable[[Estimate, TorqueResult, Any], None]] = []
+        self.hold_after = self.param(
+            "hold_frames_after",
+            0.001,
+            "s: while torques go out later than this after their input stamps (the suite behind "
+            "its inputs), frames wait for the gait and sizing nodes until it has caught up, so "
+            "the torque path catches up first (0: never; only for stamps within 1 s of this "
+            "host's clock, not replayed bags or simulated time)",
+        )
+        self.hold_max = self.param(
+            "hold_frames_max", 100, "frames held back at most (beyond, the oldest are handed on)"
+        )
+        if self.hold_after < 0 or self.hold_max < 0:
+            raise ValueError("hold_frames_after and hold_frames_max must be >= 0")
+        self._held: deque[tuple[Estimate, TorqueResult, Any]] = deque()
+        self.frames_held = 0  # frames that waited at least once
+        self._last_frame = time.monotonic()
+        self.create_timer(HAND_IDLE / 2, self._hand_idle)
         self.pub = self.create_publisher(JointState, topics.JOINT_TORQUES, self.output_qos)
         self._torques_cdr = NamedArraysCdr(TORQUE_NAMES, 3)  # the torque message as CDR bytes
         self.estimate_sub = self.create_subscription(
@@ -220,14 +238,40 @@ class InverseDynamicsNode(ExoNode):
                 )
             )
             self.published += 1
+            now_ns, stamp_ns = time.time_ns(), stamp.sec * 1_000_000_000 + stamp.nanosec
             if self._latency_log is not None:
-                self._latency_log.write(
-                    _LATENCY.pack(time.time_ns(), stamp.sec * 1_000_000_000 + stamp.nanosec)
-                )
-            for listener in self.frame_listeners:
-                listener(est, out, stamp)
+                self._latency_log.write(_LATENCY.pack(now_ns, stamp_ns))
+            if self.frame_listeners:
+                self._hand(est, out, stamp, now_ns - stamp_ns)
             for buf in self.plates.values():
                 buf.prune(est.t)
+
+    def _hand(self, est: Estimate, out: TorqueResult, stamp: Any, lag_ns: int) -> None:
+        """Give the frame listeners this frame, or hold it back while the suite is behind its
+        inputs (``hold_frames_after``); when it is not, the oldest held frame goes along
+        with the current one, so the held frames drain one a frame, in order.
+        """
+        held = self._held
+        held.append((est, out, stamp))
+        self._last_frame = time.monotonic()
+        if self.hold_after > 0 and self.hold_after * 1e9 < lag_ns < 1e9:
+            self.frames_held += 1
+            n = len(held) - self.hold_max
+        else:
+            n = 2
+        for _ in range(min(n, len(held))):
+            self._hand_one()
+
+    def _hand_one(self) -> None:
+        est, out, stamp = self._held.popleft()
+        for listener in self.frame_listeners:
+            listener(est, out, stamp)
+
+    def _hand_idle(self) -> None:
+        """Hand every held frame on once no frame has come for ``HAND_IDLE`` s."""
+        if self._held and time.monotonic() - self._last_frame >= HAND_IDLE:
+            while self._held:
+                self._hand_one()
 
     def _estimated(self, est: Estimate) -> TorqueResult:
         """The plate-free step: torques returned, their std and the foot loads published.
@@ -266,6 +310,8 @@ class InverseDynamicsNode(ExoNode):
             ("estimates waiting for plates", str(len(self.pending))),
             ("estimates forced past max_pending", str(self.forced)),
             ("last RNEA step (ms)", f"{self.step_seconds * 1e3:.3f}"),
+            ("frames held for gait and sizing", str(len(self._held))),
+            ("frames held back (total)", str(self.frames_held)),
         ]
         values += [(f"frames without plate {n}", str(c)) for n, c in missing.items()]
         if self.estimated:
@@ -280,7 +326,12 @@ class InverseDynamicsNode(ExoNode):
         return level, msg, values
 
     def destroy_node(self) -> None:
-        """Close the latency log (if any), then destroy the node."""
+        """Hand the held frames on, close the latency log (if any), destroy the node."""
+        while self._held:
+            try:
+                self._hand_one()
+            except Exception as exc:  # a listener already destroyed: counted, not raised
+                self.stats.notes[f"held frame not handed on: {type(exc).__name__}"] += 1
         if self._latency_log is not None:
             self._latency_log.close()
             self._latency_log = None

@@ -176,3 +176,59 @@ def test_packed_batch_layout():
     for row, (t, tau, qd, qdd, fr, fl) in zip(got, frames, strict=True):
         np.testing.assert_array_equal(row, [t, *tau[i], *qd[i], *qdd[i], fr, fl])
     assert got.shape == (5, 1 + 3 * len(JOINTS) + 2)
+
+
+def _ns_stamp(ns):
+    from builtin_interfaces.msg import Time
+
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def test_frames_wait_while_the_suite_is_behind_its_inputs(ex, demo_config, rclpy_context):
+    """Behind its inputs, the inverse-dynamics node publishes the torques and holds the frames
+    back from the gait and sizing nodes (at most hold_frames_max); it hands them on in order,
+    one extra a frame once it has caught up, all of them after HAND_IDLE without frames, and
+    at shutdown. Stamps far from the host clock (replayed bags) are never held.
+    """
+    import time
+
+    from exo_pipeline.nodes.inverse_dynamics_node import HAND_IDLE, InverseDynamicsNode
+
+    cfg = {**demo_config, "forceplates": {}}  # no plate to wait for: each estimate drains
+    idn = InverseDynamicsNode(
+        cfg, context=rclpy_context, cli_args=["--ros-args", "-p", "hold_frames_max:=5"]
+    )
+    ex(idn)
+    assert idn.describe_parameter("hold_frames_after").description
+    got = []
+    idn.frame_listeners.append(lambda est, out, stamp: got.append(est.t))
+    k = 0
+
+    def feed(lag_s):
+        nonlocal k
+        idn.on_estimate_direct(_est(0.001 * k), _ns_stamp(time.time_ns() - round(lag_s * 1e9)))
+        k += 1
+
+    for _ in range(8):  # 5 ms behind: held, the oldest handed on beyond 5
+        feed(0.005)
+    assert idn.published == 8
+    assert got == [0.0, 0.001, 0.002]
+    assert len(idn._held) == 5
+    assert idn.frames_held == 8
+    feed(0.0)  # caught up: the oldest held frame goes along with this one (queued behind)
+    assert got == [0.001 * i for i in range(5)]
+    health = dict(idn.health()[2])
+    assert health["frames held for gait and sizing"] == "4"
+    end = time.monotonic() + 10 * HAND_IDLE
+    while len(got) < 9 and time.monotonic() < end:  # no frames: all handed on by the timer
+        idn.executor.spin_once(timeout_sec=0.01)
+    assert got == [0.001 * i for i in range(9)]
+    for _ in range(3):  # a replayed bag's stamps (years old) are not held
+        feed(1e8)
+    assert len(got) == 12
+    assert not idn._held
+    for _ in range(2):
+        feed(0.005)
+    assert len(got) == 12
+    idn.destroy_node()  # hands on what is held
+    assert got == [0.001 * i for i in range(14)]
