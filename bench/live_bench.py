@@ -53,6 +53,7 @@ os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(101, 20
 
 import rclpy  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from exo_msgs.msg import GaitPhase  # noqa: E402
 from geometry_msgs.msg import WrenchStamped  # noqa: E402
 from rclpy.context import Context  # noqa: E402
 from rclpy.experimental import EventsExecutor  # noqa: E402
@@ -192,7 +193,9 @@ def proc_rss_mb(pids: list[int]) -> float:
 class Bench:
     """Publishers, the torque subscriber and the suite's diagnostics."""
 
-    def __init__(self, context: Context, real_time_walk: bool = True) -> None:
+    def __init__(
+        self, context: Context, real_time_walk: bool = True, gait_latency: bool = False
+    ) -> None:
         self.node = rclpy.create_node("exo_live_bench", context=context)
         self.executor = EventsExecutor(context=context)
         self.executor.add_node(self.node)
@@ -218,6 +221,16 @@ class Bench:
             JointState, topics.JOINT_TORQUES, self.on_torque, output_qos(1000), raw=True
         )
         self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self.on_diag, 10)
+        self.phase_latency: list[float] = []
+        if gait_latency:  # a reader of every phase (delivering them costs the suite CPU)
+            self.node.create_subscription(
+                GaitPhase, topics.GAIT_PHASE, self.on_phase, output_qos(1000), raw=True
+            )
+
+    def on_phase(self, raw: bytes) -> None:
+        """Record one gait-phase message's latency (arrival here - input stamp)."""
+        sec, nsec = STAMP.unpack_from(raw, 4)
+        self.phase_latency.append((time.time_ns() - (sec * 1_000_000_000 + nsec)) * 1e-9)
 
     def templates(self, rate: float | None) -> dict[str, list[bytes]]:
         """The samples for ``rate`` (see :func:`templates`), built once per rate."""
@@ -260,7 +273,7 @@ class Bench:
         """Publish at ``rate`` for ``seconds``; return the measurements (CPU and RSS summed
         over the suite processes ``pids``).
         """
-        self.latency, self.received = [], 0
+        self.latency, self.received, self.phase_latency = [], 0, []
         period = 1.0 / rate
         n_ticks = int(seconds * rate)
         tpl = self.templates(rate)
@@ -303,6 +316,7 @@ class Bench:
         cpu_samples.append((seconds, cpu + cpu0))
         rcvbuf1 = udp_rcvbuf_errors()
         lat = np.array(self.latency) * 1e3
+        phase = np.array(self.phase_latency) * 1e3
         return {
             "load_avg_1min_end": os.getloadavg()[0],
             "rate_hz": rate,
@@ -315,6 +329,12 @@ class Bench:
             "input_msgs_per_s": rate * len(self.pubs),
             "p50_ms": float(np.percentile(lat, 50)) if lat.size else None,
             "p99_ms": float(np.percentile(lat, 99)) if lat.size else None,
+            # arrival of /exo/gait_phase here (--gait-latency): p50, p99, max ms, count
+            "phase_arrival_ms": [
+                *(float(np.percentile(phase, q)) for q in (50, 99)), float(phase.max()), phase.size
+            ]
+            if phase.size
+            else None,
             "max_ms": float(lat.max()) if lat.size else None,
             "suite_cpu_percent": 100 * cpu / wall,
             "bench_cpu_percent": 100 * (time.process_time() - my_cpu0) / wall,
@@ -488,6 +508,12 @@ def main() -> int:
         help="a parameter for exo run (--ros-args -p), e.g. "
         "exo_inverse_dynamics:hold_frames_after:=0.0; repeatable",
     )
+    ap.add_argument(
+        "--gait-latency",
+        action="store_true",
+        help="also subscribe /exo/gait_phase and report its arrival latency (delivering every "
+        "phase to a reader costs the suite more CPU than in the default runs)",
+    )
     ap.add_argument("--out", help="write the results as JSON here")
     ap.add_argument(
         "--latency-out",
@@ -516,7 +542,7 @@ def main() -> int:
         os.nice(args.bench_nice)  # before rclpy.init: the DDS threads inherit it
     context = Context()
     rclpy.init(context=context)
-    bench = Bench(context, real_time_walk=not args.demo_frames)
+    bench = Bench(context, real_time_walk=not args.demo_frames, gait_latency=args.gait_latency)
     freeze_startup()  # the load generator's own collections must not stall its ticks
     results: dict = {
         "executor": args.executor,
@@ -552,6 +578,7 @@ def main() -> int:
                 f"{r['steal_percent_run']:.1f}%, sizing worker CPU "
                 f"{r['worker_cpu_percent']:.0f}% RSS {r['worker_rss_mb'][-1][1]:.0f} MB, "
                 f"sizing {r['suite_sizing']}, "
+                f"gait phase arrival p50/p99/max ms, n {r['phase_arrival_ms']}, "
                 f"late ticks {r['ticks_late']}, bench {r['bench_gc']}, UDP receive-buffer drops "
                 f"{r['udp_rcvbuf_errors']}, suite received {r['suite_inputs']}, "
                 f"{r['suite_gc']}",
