@@ -134,7 +134,6 @@ class InverseDynamicsNode(ExoNode):
         self._held: deque[tuple[Estimate, TorqueResult, Any]] = deque()
         self.frames_held = 0  # frames that waited at least once
         self._last_frame = time.monotonic()
-        self.create_timer(HAND_IDLE / 2, self._hand_idle)
         self.pub = self.create_publisher(JointState, topics.JOINT_TORQUES, self.output_qos)
         self._torques_cdr = NamedArraysCdr(TORQUE_NAMES, 3)  # the torque message as CDR bytes
         self.estimate_sub = self.create_subscription(
@@ -147,8 +146,13 @@ class InverseDynamicsNode(ExoNode):
                 lambda raw, n=name: self.on_wrench_raw(n, raw),
                 raw=True,
             )
-        if plates:
-            self.create_timer(max(self.plate_timeout / 2, 1e-3), self.drain)
+        self.create_timer(max(min(self.plate_timeout, HAND_IDLE) / 2, 1e-3), self._on_timer)
+
+    def _on_timer(self) -> None:
+        """Estimates whose plates went silent (``plate_timeout``); held frames once idle."""
+        if self.plates:
+            self.drain()
+        self._hand_idle()
 
     def on_wrench(self, name: str, msg: WrenchStamped) -> None:
         """Buffer a plate sample, then process the estimates it completes."""
