@@ -69,6 +69,12 @@ from exo_pipeline.nodes.play import read_raw  # noqa: E402
 from exo_pipeline.synth_bag import SynthSettings, write_synthetic  # noqa: E402
 
 IMUS = ("pelvis", "thigh_r", "shank_r", "thigh_l")
+# the input topics in publication order within a tick (the keys of ``templates``)
+INPUTS = (
+    topics.JOINT_STATES_MEASURED,
+    *sorted(map(topics.forceplate_wrench, ("right", "left"))),
+    *map(topics.imu, IMUS),
+)
 STAMP = struct.Struct("<iI")
 BAG = ROOT / "bags" / "walk_5kmh"
 LATENCY_LOG = "latency.bin"
@@ -123,6 +129,12 @@ def templates(rate: float | None = None) -> dict[str, list[bytes]]:
     for seg in IMUS:
         out[topics.imu(seg)] = [raw]
     return out
+
+
+def stamp_age(raw: bytes) -> float:
+    """Seconds from the header stamp of a serialized message to now (wall clock)."""
+    sec, nsec = STAMP.unpack_from(raw, 4)
+    return (time.time_ns() - (sec * 1_000_000_000 + nsec)) * 1e-9
 
 
 def stamped(raw: bytes, ns: int) -> bytes:
@@ -201,7 +213,6 @@ class Bench:
         self.executor.add_node(self.node)
         self.real_time_walk = real_time_walk
         self._tpl: dict[float | None, dict[str, list[bytes]]] = {}
-        self.tpl = self.templates(None)
         self.pubs = {
             topic: self.node.create_publisher(
                 Imu
@@ -212,7 +223,7 @@ class Bench:
                 topic,
                 sensor_qos(100),
             )
-            for topic in self.tpl
+            for topic in INPUTS
         }
         self.latency: list[float] = []
         self.received = 0
@@ -229,8 +240,7 @@ class Bench:
 
     def on_phase(self, raw: bytes) -> None:
         """Record one gait-phase message's latency (arrival here - input stamp)."""
-        sec, nsec = STAMP.unpack_from(raw, 4)
-        self.phase_latency.append((time.time_ns() - (sec * 1_000_000_000 + nsec)) * 1e-9)
+        self.phase_latency.append(stamp_age(raw))
 
     def templates(self, rate: float | None) -> dict[str, list[bytes]]:
         """The samples for ``rate`` (see :func:`templates`), built once per rate."""
@@ -241,8 +251,7 @@ class Bench:
 
     def on_torque(self, raw: bytes) -> None:
         """Record one torque message's latency."""
-        sec, nsec = STAMP.unpack_from(raw, 4)
-        self.latency.append((time.time_ns() - (sec * 1_000_000_000 + nsec)) * 1e-9)
+        self.latency.append(stamp_age(raw))
         self.received += 1
 
     def on_diag(self, msg: DiagnosticArray) -> None:
