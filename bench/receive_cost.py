@@ -29,8 +29,10 @@ from exo_msgs_py.dds import SHM_PROFILE, configure_loopback  # noqa: E402
 N_TOPICS = 4
 
 
-def child(seconds: float, shm: bool) -> None:
-    """Subscribe, count, print ``received cpu_seconds`` between the first and last sample."""
+def child(seconds: float, shm: bool, poll: float) -> None:
+    """Subscribe, count, print ``received cpu_seconds`` between the first and last sample
+    (``poll`` > 0: take every waiting sample each ``poll`` s from a timer instead).
+    """
     configure_loopback(profile=SHM_PROFILE if shm else None)
     import rclpy
     from rclpy.context import Context
@@ -51,8 +53,28 @@ def child(seconds: float, shm: bool) -> None:
         seen["n"] += 1
         seen["cpu1"] = time.process_time()
 
-    for i in range(N_TOPICS):
-        node.create_subscription(Imu, f"/receive_cost/imu{i}", count, sensor_qos(100), raw=True)
+    if poll > 0:
+        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+        from rclpy.type_support import check_is_valid_msg_type
+
+        check_is_valid_msg_type(Imu)
+        qos = sensor_qos(1000).get_c_qos_profile()
+        handles = [
+            _rclpy.Subscription(node.handle, Imu, f"/receive_cost/imu{i}", qos)
+            for i in range(N_TOPICS)
+        ]
+
+        def drain() -> None:
+            for h in handles:
+                while h.take_message(Imu, True) is not None:
+                    count(b"")
+
+        node.create_timer(poll, drain)
+    else:
+        for i in range(N_TOPICS):
+            node.create_subscription(
+                Imu, f"/receive_cost/imu{i}", count, sensor_qos(100), raw=True
+            )
     ex = EventsExecutor(context=ctx)
     ex.add_node(node)
     end = time.monotonic() + seconds
@@ -69,10 +91,11 @@ def main() -> int:
     ap.add_argument("--rate", type=float, default=1000.0, help="Hz per topic")
     ap.add_argument("--seconds", type=float, default=10.0)
     ap.add_argument("--udp", action="store_true", help="loopback UDP instead of shared memory")
+    ap.add_argument("--poll", type=float, default=0.0, help="s between batch takes (0: events)")
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child:
-        child(args.seconds, not args.udp)
+        child(args.seconds, not args.udp, args.poll)
         return 0
     os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(101, 200)))
     configure_loopback(profile=None if args.udp else SHM_PROFILE)
@@ -85,6 +108,7 @@ def main() -> int:
 
     raw = templates()["/imu/pelvis"][0]
     cmd = [sys.executable, __file__, "--child", "--seconds", str(args.seconds + 8)]
+    cmd += ["--poll", str(args.poll)]
     proc = subprocess.Popen([*cmd, *(["--udp"] if args.udp else [])], stdout=subprocess.PIPE)
     ctx = Context()
     rclpy.init(context=ctx)

@@ -36,8 +36,9 @@ from sensor_msgs.msg import Imu, JointState
 from exo_dynamics.model import COORDINATES
 from exo_msgs_py import topics
 from exo_msgs_py.cdr import CdrError, NamedArraysCdr, decode_joint_state
-from exo_pipeline.nodes.base import ExoNode, copy_stamp, stamp_seconds
+from exo_pipeline.nodes.base import ExoNode, copy_stamp, sensor_qos, stamp_seconds
 from exo_pipeline.nodes.diagnostics import OK, WARN
+from exo_pipeline.nodes.polled import PolledTopic
 from exo_pipeline.sensor_inputs import (
     MARKER_SET,
     ImuCollector,
@@ -74,6 +75,16 @@ class JointStateNode(ExoNode):
             "IMU segments whose /imu/<segment> topics are only counted in /diagnostics "
             "(load for benchmarks; kinematics.source: imu subscribes the mounted ones itself)",
         )
+        poll = self.param(
+            "monitor_poll",
+            0.01,
+            "s between batch takes of the monitored IMU topics (0: one executor event a sample)",
+        )
+        monitored_depth = self.param(
+            "monitored_qos_depth", 1000, "keep-last depth of the polled monitored IMU topics"
+        )
+        if poll < 0 or monitored_depth < 1:
+            raise ValueError("monitor_poll must be >= 0 and monitored_qos_depth >= 1")
         self.imu_flush = self.param(
             "imu_flush", 0.02, "s after which an incomplete IMU step is fused without the rest"
         )
@@ -101,9 +112,18 @@ class JointStateNode(ExoNode):
             self.sensor_subscription(
                 JointState, topics.JOINT_STATES_MEASURED, self.on_measured, raw=True
             )
+        self.polled: list[PolledTopic] = []
         for seg in imus or ():
             topic = topics.imu(seg)
-            self.sensor_subscription(Imu, topic, lambda _raw, t=topic: self._count(t), raw=True)
+            if poll > 0:
+                qos = sensor_qos(monitored_depth)
+                self.polled.append(PolledTopic(self, Imu, topic, qos, self.stats))
+            else:
+                self.sensor_subscription(
+                    Imu, topic, lambda _raw, t=topic: self._count(t), raw=True
+                )
+        if self.polled:
+            self.create_timer(poll, self._drain_polled)
 
     def _setup_imu(self) -> None:
         sc = parse_sensors(self.cfg.sensors)
@@ -124,6 +144,17 @@ class JointStateNode(ExoNode):
 
     def _count(self, topic: str) -> None:
         self.stats.received[topic] += 1
+
+    def _drain_polled(self) -> None:
+        for p in self.polled:
+            p.drain()
+
+    def destroy_node(self) -> None:
+        """Count the polled topics' last samples, then destroy the node."""
+        for p in self.polled:
+            p.close()
+        self.polled = []
+        super().destroy_node()
 
     def on_measured(self, raw: bytes) -> None:
         """Decode a JointState (CDR bytes), step the filter, publish both outputs with the

@@ -276,3 +276,55 @@ def test_exo_run_shuts_down_cleanly(sig, tmp_path, demo_config):
     assert "exo suite running" in lines[-1], "".join(lines)
     proc.send_signal(sig)
     assert proc.wait(10) == 0
+
+
+def test_monitored_imus_are_taken_in_batches_and_gaps_counted(rig, demo_config, live):
+    """Monitored IMU topics are drained from a timer; a sample overwritten in the keep-last
+    queue between two drains shows as a publication-sequence gap and is counted as rejected,
+    so the samples sent equal those received plus those rejected.
+    """
+    from sensor_msgs.msg import Imu
+
+    from exo_pipeline.nodes.base import sensor_qos
+    from exo_pipeline.nodes.polled import GAP
+
+    args = ["--ros-args", "-p", "monitored_imus:=[pelvis]", "-p", "monitored_qos_depth:=5"]
+    node = rig.add(
+        JointStateNode(demo_config, context=rig.ctx, cli_args=[*args, "-p", "monitor_poll:=60.0"])
+    )
+    topic = topics.imu("pelvis")
+    assert [s.topic_name for s in node.subscriptions] == [topics.JOINT_STATES_MEASURED]
+    pub = rig.driver.create_publisher(Imu, topic, sensor_qos(50))
+    assert live.wait_matched(rig.executor, [pub])
+    (polled,) = node.polled
+
+    def sent_and_drained(n):
+        for _ in range(n):
+            pub.publish(Imu())
+        time.sleep(0.3)  # all delivered into the reader's queue (shared memory / loopback)
+        live.spin_for(rig.executor, 0.05)
+        return polled.drain()
+
+    assert sent_and_drained(1) == 1
+    assert sent_and_drained(3) == 3  # fits the depth: nothing lost
+    assert sent_and_drained(12) == 5  # the 7 oldest were overwritten
+    assert node.stats.received[topic] == 9
+    assert node.stats.rejected[topic] == {GAP: 7}
+    assert sent_and_drained(0) == 0
+
+    # The timer drains them too, and shutdown takes what is left.
+    timed = JointStateNode(
+        demo_config, context=rig.ctx, cli_args=[*args, "-p", "monitor_poll:=0.01"]
+    )
+    rig.executor.add_node(timed)
+    assert live.spin_until(rig.executor, lambda: pub.get_subscription_count() == 2)
+    time.sleep(0.5)
+    for _ in range(3):
+        pub.publish(Imu())
+    assert live.spin_until(rig.executor, lambda: timed.stats.received[topic] == 3)
+    pub.publish(Imu())
+    time.sleep(0.3)
+    rig.executor.remove_node(timed)
+    timed.destroy_node()
+    assert timed.stats.received[topic] == 4
+    assert not timed.stats.rejected[topic]
