@@ -192,6 +192,13 @@ def sizing_diag(diag: dict[str, str]) -> dict[str, str]:
             or "frames held" in k}  # fmt: skip
 
 
+def suite_inputs(diag: dict[str, str]) -> dict[str, str]:
+    """The suite's input counts from its last /diagnostics: received, and rejected (lost
+    samples included) per topic, since it started.
+    """
+    return {k: v for k, v in diag.items() if k.endswith((" received", " rejected"))}
+
+
 def proc_rss_mb(pids: list[int]) -> float:
     """Resident set size of processes, summed (MB)."""
     total = 0.0
@@ -227,6 +234,7 @@ class Bench:
         }
         self.latency: list[float] = []
         self.received = 0
+        self.ticks_sent = 0  # over every run, warm-up included
         self.diag: dict[str, str] = {}
         self.node.create_subscription(
             JointState, topics.JOINT_TORQUES, self.on_torque, output_qos(1000), raw=True
@@ -283,6 +291,7 @@ class Bench:
         over the suite processes ``pids``).
         """
         self.latency, self.received, self.phase_latency = [], 0, []
+        self.ticks_sent += int(seconds * rate)
         period = 1.0 / rate
         n_ticks = int(seconds * rate)
         tpl = self.templates(rate)
@@ -577,7 +586,7 @@ def main() -> int:
         held = None
         for rate in args.rates:
             r = bench.run(rate, args.seconds, pids)
-            r["suite_inputs"] = {k: v for k, v in bench.diag.items() if k.endswith("received")}
+            r["suite_inputs"] = suite_inputs(bench.diag)
             r["suite_gc"] = {k: v for k, v in bench.diag.items() if "/gc " in k}
             r["suite_sizing"] = sizing_diag(bench.diag)
             results["runs"].append(r)
@@ -603,6 +612,8 @@ def main() -> int:
             soak["rss_slope_mb_per_min"] = float(np.polyfit(rss[:, 0], rss[:, 1], 1)[0] * 60)
             soak["suite_gc"] = {k: v for k, v in bench.diag.items() if "/gc " in k}
             soak["suite_sizing"] = sizing_diag(bench.diag)
+            soak["suite_inputs"] = suite_inputs(bench.diag)
+            soak["ticks_sent_total"] = bench.ticks_sent
             results["soak"] = soak
             print(f"\nsoak at {rate:.0f} Hz for {args.soak:.0f} s:")
             print(table([soak]))
@@ -611,6 +622,10 @@ def main() -> int:
                 + ", ".join(f"{t:.0f}s:{m:.1f}" for t, m in soak["rss_mb"])
             )
             print(f"suite garbage collector: {soak['suite_gc']}")
+            print(
+                f"suite inputs since it started ({bench.ticks_sent} ticks sent, each topic once "
+                f"a tick): {soak['suite_inputs']}"
+            )
             print(
                 f"CPU steal {soak['steal_percent_run']:.1f}% of the machine; per 30 s: "
                 + ", ".join(f"{t:.0f}s:{x:.1f}" for t, x in soak["steal_percent"])
