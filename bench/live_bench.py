@@ -291,9 +291,9 @@ class Bench:
         over the suite processes ``pids``).
         """
         self.latency, self.received, self.phase_latency = [], 0, []
-        self.ticks_sent += int(seconds * rate)
         period = 1.0 / rate
         n_ticks = int(seconds * rate)
+        self.ticks_sent += n_ticks
         tpl = self.templates(rate)
         cycles = {k: len(v) for k, v in tpl.items()}
         kids = child_pids(pids)

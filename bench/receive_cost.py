@@ -54,20 +54,21 @@ def child(seconds: float, shm: bool, poll: float) -> None:
         seen["cpu1"] = time.process_time()
 
     if poll > 0:
-        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-        from rclpy.type_support import check_is_valid_msg_type
+        from exo_pipeline.nodes.polled import PolledTopic
+        from exo_pipeline.steps import InputStats
 
-        check_is_valid_msg_type(Imu)
-        qos = sensor_qos(1000).get_c_qos_profile()
-        handles = [
-            _rclpy.Subscription(node.handle, Imu, f"/receive_cost/imu{i}", qos)
+        polled = [
+            PolledTopic(node, Imu, f"/receive_cost/imu{i}", sensor_qos(1000), InputStats())
             for i in range(N_TOPICS)
         ]
 
         def drain() -> None:
-            for h in handles:
-                while h.take_message(Imu, True) is not None:
-                    count(b"")
+            n = sum(p.drain() for p in polled)
+            if n:
+                if seen["n"] == 0:
+                    seen["cpu0"] = time.process_time()
+                seen["n"] += n
+                seen["cpu1"] = time.process_time()
 
         node.create_timer(poll, drain)
     else:
