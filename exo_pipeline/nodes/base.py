@@ -29,9 +29,11 @@ from exo_msgs_py import topics
 from exo_pipeline.config import PipelineConfig, parse_config
 from exo_pipeline.nodes import gc_pauses, params
 from exo_pipeline.nodes.diagnostics import InputMonitor, status
+from exo_pipeline.nodes.sequence import SequenceGaps, with_message_info
 from exo_pipeline.steps import InputStats
 
 LOST = "lost in transport (DDS message_lost)"
+LOST_NOTED = "DDS message_lost reports (counted as sequence gaps)"
 _TYPES = {
     bool: ParameterType.PARAMETER_BOOL,
     int: ParameterType.PARAMETER_INTEGER,
@@ -149,22 +151,41 @@ class ExoNode(Node):
     def sensor_subscription(
         self, msg_type: Any, topic: str, callback: Any, raw: bool = False
     ) -> Any:
-        """A best-effort sensor subscription whose DDS ``message_lost`` events are counted as
-        rejected samples of ``topic`` (reason ``lost in transport``). Fast DDS raises the event
-        for samples lost between writer and reader (sequence gaps); samples overwritten in a
-        full keep-last queue of a slow subscriber are not reported (measured with these
-        wheels), so ``sensor_qos_depth`` should cover the longest executor stall.
-        """
-        events = SubscriptionEventCallbacks(
-            message_lost=lambda st, t=topic: self._lost(t, int(st.total_count_change))
-        )
-        return self.create_subscription(
-            msg_type, topic, callback, self.sensor_qos, event_callbacks=events, raw=raw
-        )
+        """A best-effort sensor subscription that counts every sample lost on the way.
 
-    def _lost(self, topic: str, n: int) -> None:
-        if n > 0:
+        Each sample's publication sequence number goes to a :class:`SequenceGaps`: a gap
+        (lost in transport, or overwritten in the keep-last queue while the executor was
+        behind, which Fast DDS reports nowhere) is counted as rejected samples of ``topic``.
+        DDS ``message_lost`` events count as rejected (``lost in transport``) only while
+        several writers are matched (their numbers interleave and gaps are not counted);
+        with one writer the gaps already hold them, and the event is noted.
+        """
+        sub: Any = None
+
+        def writers() -> int:
+            return sub.get_publisher_count() if sub is not None else 1
+
+        gaps = SequenceGaps(self.stats, topic, writers)
+        events = SubscriptionEventCallbacks(
+            message_lost=lambda st: self._lost(topic, int(st.total_count_change), writers())
+        )
+        sub = self.create_subscription(
+            msg_type,
+            topic,
+            with_message_info(callback, gaps),
+            self.sensor_qos,
+            event_callbacks=events,
+            raw=raw,
+        )
+        return sub
+
+    def _lost(self, topic: str, n: int, writers: int) -> None:
+        if n <= 0:
+            return
+        if writers > 1:
             self.stats.reject(topic, LOST, n)
+        else:
+            self.stats.notes[f"{topic}: {LOST_NOTED}"] += n
 
     def health(self) -> tuple[int, str, list[tuple[str, str]]]:
         """(level, message, key/values) about the node's own state (filter health ...)."""

@@ -8,9 +8,8 @@ subscriber (``bench/receive_cost.py --poll 0.01``: about 20 against 40 us).
 
 Each take carries the writer's publication sequence number, so a sample lost anywhere (in
 transport, or overwritten in the keep-last queue between two drains) shows as a gap and is
-counted as rejected. The event-driven path cannot see queue overwrites at all. Gaps are
-counted while one writer is matched; with several, their numbers interleave and only the
-samples are counted (noted in the diagnostics).
+counted as rejected (:class:`exo_pipeline.nodes.sequence.SequenceGaps`, as on the event
+path).
 
 The subscription uses rclpy's own binding (``_rclpy.Subscription``, as
 ``Node.create_subscription`` does), so it shows in the ROS graph like any other.
@@ -25,15 +24,13 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rclpy.type_support import check_is_valid_msg_type
 
+from exo_pipeline.nodes.sequence import SequenceGaps
 from exo_pipeline.steps import InputStats
-
-GAP = "lost (gap in the publication sequence)"
-SEVERAL_WRITERS = "samples taken while several writers were matched (gaps not counted)"
 
 
 class PolledTopic:
     """A subscription drained on demand; samples counted in ``stats.received``, sequence
-    gaps in ``stats.rejected`` (reason :data:`GAP`).
+    gaps in ``stats.rejected`` (reason ``sequence.GAP``).
     """
 
     def __init__(
@@ -47,26 +44,17 @@ class PolledTopic:
         self.msg_type = msg_type
         self.topic = topic
         self.stats = stats
-        self._last_seq: int | None = None
+        self.gaps = SequenceGaps(stats, topic, self._handle.get_publisher_count)
 
     def drain(self) -> int:
         """Take every waiting sample; return how many were taken."""
-        take, msg_type = self._handle.take_message, self.msg_type
-        one_writer = self._handle.get_publisher_count() <= 1
-        last, n, lost = self._last_seq, 0, 0
+        take, msg_type, observe = self._handle.take_message, self.msg_type, self.gaps.observe
+        n = 0
         while (got := take(msg_type, True)) is not None:
-            seq = got[1]["publication_sequence_number"]
-            if one_writer and last is not None and seq is not None and seq > last + 1:
-                lost += seq - last - 1
-            last = seq
+            observe(got[1]["publication_sequence_number"])
             n += 1
-        self._last_seq = last if one_writer else None
         if n:
             self.stats.received[self.topic] += n
-            if not one_writer:
-                self.stats.notes[f"{self.topic}: {SEVERAL_WRITERS}"] += n
-        if lost:
-            self.stats.reject(self.topic, GAP, lost)
         return n
 
     def close(self) -> None:

@@ -278,6 +278,45 @@ def test_exo_run_shuts_down_cleanly(sig, tmp_path, demo_config):
     assert proc.wait(10) == 0
 
 
+@pytest.mark.parametrize("executor_kind", ["events", "single"])
+def test_samples_overwritten_while_behind_are_counted(rig, demo_config, live, executor_kind):
+    """On the event path too, samples overwritten in a full keep-last queue while the node
+    was not spinning show as publication-sequence gaps and are counted as rejected: per
+    topic, samples sent = received + rejected. Both executors (rclpy's C++ EventsExecutor
+    hands the callback the message info differently from the Python executors).
+    """
+    from exo_pipeline.nodes.base import sensor_qos
+    from exo_pipeline.nodes.sequence import GAP
+    from exo_pipeline.nodes.suite import make_executor
+
+    executor = make_executor(executor_kind, rig.ctx)
+    args = ["--ros-args", "-p", "sensor_qos_depth:=5"]
+    node = JointStateNode(demo_config, context=rig.ctx, cli_args=args)
+    executor.add_node(node)
+    pub = rig.driver.create_publisher(JointState, topics.JOINT_STATES_MEASURED, sensor_qos(50))
+    topic, st = topics.JOINT_STATES_MEASURED, node.stats
+    good = [0.0, 0.9, 0.0, 0.1, 0.2, 0.0, -0.1, 0.1, 0.0]
+    try:
+        assert live.spin_until(rig.executor, lambda: pub.get_subscription_count() == 1)
+        pub.publish(_js(1.0, COORDINATES, good))
+        assert live.spin_until(executor, lambda: st.received[topic] == 1)
+        for k in range(1, 13):  # 12 while the node does not spin: the 7 oldest overwritten
+            pub.publish(_js(1.0 + 0.01 * k, COORDINATES, good))
+        time.sleep(0.3)  # all delivered into the reader's queue
+        assert live.spin_until(executor, lambda: st.received[topic] == 6)
+        live.spin_for(executor, 0.2)
+        assert st.received[topic] == 6
+        assert st.rejected[topic] == {GAP: 7}
+        assert st.used[topic] == 6
+        pub.publish(_js(1.2, COORDINATES, good))  # back in step: no gap
+        assert live.spin_until(executor, lambda: st.received[topic] == 7)
+        assert sum(st.rejected[topic].values()) == 7
+    finally:
+        executor.remove_node(node)
+        node.destroy_node()
+        executor.shutdown()
+
+
 def test_monitored_imus_are_taken_in_batches_and_gaps_counted(rig, demo_config, live):
     """Monitored IMU topics are drained from a timer; a sample overwritten in the keep-last
     queue between two drains shows as a publication-sequence gap and is counted as rejected,
@@ -286,7 +325,7 @@ def test_monitored_imus_are_taken_in_batches_and_gaps_counted(rig, demo_config, 
     from sensor_msgs.msg import Imu
 
     from exo_pipeline.nodes.base import sensor_qos
-    from exo_pipeline.nodes.polled import GAP
+    from exo_pipeline.nodes.sequence import GAP
 
     args = ["--ros-args", "-p", "monitored_imus:=[pelvis]", "-p", "monitored_qos_depth:=5"]
     node = rig.add(
