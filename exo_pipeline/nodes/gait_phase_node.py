@@ -45,7 +45,9 @@ class GaitPhaseNode(ExoNode):
     def __init__(self, config: Mapping[str, Any] | None = None, **kwargs: Any) -> None:
         super().__init__(NAME, config, **kwargs)
         self.publish_phase = self.param(
-            "publish_phase", True, "publish /exo/gait_phase for every frame"
+            "publish_phase",
+            True,
+            "publish /exo/gait_phase for every frame (written only while a reader is matched)",
         )
         plates = bool(self.cfg.plates) and self.cfg.grf.source != "estimated"
         self.gait = GaitStep(self.cfg.biped(), use_plates=plates)  # estimated: not subscribed
@@ -71,7 +73,9 @@ class GaitPhaseNode(ExoNode):
             m.event_time = _time(e.time)
             self.pub_events.publish(m)
             self.event_counts[f"{e.source} {e.leg} {e.event}"] += 1
-        if self.publish_phase:
+        # Encoded and written only for a matched reader, as the joint-state node's outputs:
+        # with volatile durability a phase written with no reader reaches no one.
+        if self.publish_phase and self.pub_phase.get_subscription_count():
             self.pub_phase.publish(phase_bytes(g, stamp, self._phase_cdr))
 
     def health(self) -> tuple[int, str, list[tuple[str, str]]]:
