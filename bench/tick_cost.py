@@ -10,9 +10,13 @@ the torque publication to a matched reader (none here).
 
     .venv/bin/python bench/tick_cost.py            # us of CPU per tick, 6 blocks of 2,000
     .venv/bin/python bench/tick_cost.py --profile  # and cProfile's top functions
+    .venv/bin/python bench/tick_cost.py --breakdown --nodes \
+        joint_state,inverse_dynamics,gait_phase,actuator_sizing  # us a tick per stage
     .venv/bin/python bench/tick_cost.py \
         --nodes joint_state,inverse_dynamics,gait_phase,actuator_sizing  # the whole suite
 
+``--breakdown`` wraps the stages of a tick in wall-clock timers (nested: a callback's time
+includes the stages it calls; cProfile cannot see into Pinocchio's and rclpy's C++ calls).
 With the sizing node, its timer callback (the batch hand-off to the worker process) is called
 every 50 ticks, as its 50-ms timer would at 1 kHz; the worker's own CPU is not counted.
 """
@@ -20,6 +24,7 @@ every 50 ticks, as its 50-ms timer would at 1 kHz; the worker's own CPU is not c
 from __future__ import annotations
 
 import argparse
+import collections
 import cProfile
 import gc
 import os
@@ -27,7 +32,9 @@ import pstats
 import random
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import yaml
 
@@ -49,12 +56,43 @@ from exo_pipeline.nodes.suite import build_nodes  # noqa: E402
 T0_NS = 1_700_000_000_000_000_000
 
 
+def add_timers(nodes: list[Any]) -> collections.Counter[str]:
+    """Wrap the stages of a tick in wall-clock timers; returns the seconds per stage."""
+    spent: collections.Counter[str] = collections.Counter()
+
+    def timed(name: str, fn: Callable[..., Any]) -> Callable[..., Any]:
+        def wrapper(*args: Any, **kwargs: Any) -> Any:
+            start = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                spent[name] += time.perf_counter() - start
+
+        return wrapper
+
+    js, idn = nodes[:2]
+    js.on_measured = timed("joint-state callback (all)", js.on_measured)
+    js.bank.step = timed("  Kalman bank step", js.bank.step)
+    idn.on_wrench_raw = timed("plate callbacks (all)", idn.on_wrench_raw)
+    idn.step = timed("  inverse-dynamics step", idn.step)
+    idn._torques_cdr.encode = timed("  torque serialization", idn._torques_cdr.encode)
+    idn.pub.publish = timed("  torque publish (no reader)", idn.pub.publish)
+    for n in nodes[2:]:
+        if hasattr(n, "on_frame"):
+            label = f"  frame hand-off: {n.get_name()}"
+            idn.frame_listeners[idn.frame_listeners.index(n.on_frame)] = timed(label, n.on_frame)
+        if hasattr(n, "gait"):
+            n.gait.step = timed("    gait step", n.gait.step)
+    return spent
+
+
 def main() -> int:
     """Time blocks of direct-driven ticks; print the CPU us per tick."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--blocks", type=int, default=6)
     ap.add_argument("--ticks", type=int, default=2000, help="per block")
     ap.add_argument("--profile", action="store_true")
+    ap.add_argument("--breakdown", action="store_true", help="time the stages of a tick")
     ap.add_argument("--nodes", default="joint_state,inverse_dynamics", help="suite subset")
     ap.add_argument(
         "--demo-frames",
@@ -69,6 +107,7 @@ def main() -> int:
     rclpy.init(context=ctx)
     nodes = build_nodes(cfg, ctx, only=tuple(args.nodes.split(",")))
     js, idn = nodes[:2]
+    spent = add_timers(nodes) if args.breakdown else None
     timers = [n._tick for n in nodes if hasattr(n, "_tick")]
     tpl = templates(None if args.demo_frames else 1000.0)  # as live_bench sends at 1 kHz
     plates = [k for k in tpl if "forceplate" in k]
@@ -111,6 +150,10 @@ def main() -> int:
         + ", ".join(f"{x:.0f}" for x in per_tick)
         + f"; torques published {idn.published}"
     )
+    if spent is not None:
+        timed_ticks = (args.blocks + 1) * args.ticks  # the warm-up block included
+        for name, sec in spent.items():
+            print(f"{name:40s} {sec / timed_ticks * 1e6:7.1f} us a tick")
     if args.profile:
         prof = cProfile.Profile()
         lo = (args.blocks + 1) * args.ticks
