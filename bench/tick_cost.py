@@ -61,6 +61,8 @@ def add_timers(nodes: list[Any]) -> collections.Counter[str]:
     spent: collections.Counter[str] = collections.Counter()
 
     def timed(name: str, fn: Callable[..., Any]) -> Callable[..., Any]:
+        spent[name] = 0.0  # printed in this order
+
         def wrapper(*args: Any, **kwargs: Any) -> Any:
             start = time.perf_counter()
             try:
