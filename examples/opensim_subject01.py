@@ -1,7 +1,8 @@
 """Side-by-side table: the project's joint torques versus OpenSim's on ``subject01`` walking.
 
 Data: OpenSim example Gait10dof18musc (CC BY 3.0; J. Higginson and C. John, University of
-Delaware, John et al. 2012, CMBBE; OpenSim: Delp et al. 2007, Seth et al. 2018).
+Delaware, John et al. 2012, CMBBE; OpenSim: Delp et al. 2007, Seth et al. 2018), shipped in
+``validation/opensim_subject01_walk/`` (see its ``SOURCE.md``).
 
 Run: ``PYTHONPATH=. python examples/opensim_subject01.py``; with ``--grf estimated`` the
 ground reaction comes from the kinematics alone (no plates) and is compared with the plates.

@@ -3,7 +3,8 @@ the project's inverse dynamics with OpenSim's on the example walking trial ``sub
 
 Data: OpenSim's Gait10dof18musc example (opensim-org/opensim-models, CC BY 3.0; data by
 J. Higginson and C. John, University of Delaware, John et al. 2012, CMBBE; OpenSim: Delp et al.
-2007, Seth et al. 2018). See ``validation/opensim_subject01_walk/SOURCE.md`` beside the repo.
+2007, Seth et al. 2018), shipped in ``validation/opensim_subject01_walk/`` (its ``SOURCE.md``:
+provenance, licence, checksums).
 
 Conventions. OpenSim ground: X forward, Y up, Z right; REP-103 ``world``: x = X, y = -Z,
 z = Y (a proper rotation, so cross products carry over). A rotation about OpenSim's +Z is a
@@ -50,8 +51,8 @@ from exo_dynamics.urdf import subject_urdf
 from exo_pipeline import wearable_torques
 from exo_sensors.joint_filter import butterworth_states
 
-# Path of the trial relative to the repository root (shared/ lies beside the repository).
-DATA_SUBDIR = Path("..") / "shared" / "validation" / "opensim_subject01_walk"
+# Path of the trial relative to the repository root (shipped with the repository).
+DATA_SUBDIR = Path("validation") / "opensim_subject01_walk"
 BODY_MASS = 72.6  # kg (SOURCE.md)
 BODY_HEIGHT = 1.803  # m
 # OpenSim ground -> REP-103 world: x = X, y = -Z, z = Y.
@@ -372,7 +373,9 @@ def plate_wrenches(
 
 
 def data_dir(repo_root: str | Path | None = None) -> Path:
-    """The trial folder: ``<repo>/../shared/validation/opensim_subject01_walk``."""
+    """The trial folder shipped with the repository: ``<repo>/validation/opensim_subject01_walk``
+    (``repo_root`` defaults to this checkout).
+    """
     root = Path(repo_root) if repo_root is not None else Path(__file__).resolve().parents[1]
     return (root / DATA_SUBDIR).resolve()
 

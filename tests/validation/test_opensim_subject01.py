@@ -1,8 +1,9 @@
 """The project's inverse dynamics against OpenSim's on the real walking trial ``subject01``.
 
 Data: OpenSim example Gait10dof18musc (CC BY 3.0; J. Higginson and C. John, University of
-Delaware, John et al. 2012; OpenSim: Delp et al. 2007, Seth et al. 2018), in
-``../shared/validation/opensim_subject01_walk/`` beside the repository.
+Delaware, John et al. 2012; OpenSim: Delp et al. 2007, Seth et al. 2018), shipped in
+``validation/opensim_subject01_walk/`` (``opensim.data_dir()``), so these tests run in every
+checkout.
 
 Two comparisons on 0.5-2.0 s (clear of the filter edges), both with OpenSim's filter (IK
 low-passed at 6 Hz by a 3rd-order Butterworth run forward and backward, ``order=6``).
@@ -35,7 +36,7 @@ low-passed at 6 Hz by a 3rd-order Butterworth run forward and backward, ``order=
 """
 
 import functools
-from pathlib import Path
+import hashlib
 
 import numpy as np
 import pytest
@@ -44,6 +45,7 @@ from exo_pipeline.opensim import (
     BODY_MASS,
     compare_subject01,
     compare_subject01_estimated_grf,
+    data_dir,
     double_support_share,
     planar_mapping,
     read_grf,
@@ -51,11 +53,7 @@ from exo_pipeline.opensim import (
     read_table,
 )
 
-DATA = (Path(__file__).resolve().parents[2] / ".." / "shared" / "validation"
-        / "opensim_subject01_walk").resolve()
-pytestmark = pytest.mark.skipif(
-    not DATA.is_dir(), reason=f"OpenSim subject01 trial not found at {DATA} (shared/ is not "
-    "checked out beside the repository)")
+DATA = data_dir()
 
 RMS_BOUND = {"hip": 3.5, "knee": 3.5, "ankle": 2.0}  # N m, see the module docstring
 MAX_BOUND = 9.0  # N m
@@ -73,6 +71,21 @@ def result() -> dict:
 @pytest.fixture(scope="module")
 def moving() -> dict:
     return compare_subject01(cutoff_hz=6.0, folder=DATA, order=6, knee="moving")
+
+
+# The shipped copy must stay byte-identical to upstream (validation/.../SOURCE.md): an edit or
+# a line-ending conversion would move every figure below.
+SHA256 = {
+    "subject01_walk_IK.mot": "10a3877abacf8c35049532d018b2bdfac7623234c8f1ce9f7a68f007f2c7c976",
+    "subject01_walk_grf.mot": "c3b5b46c64e958832f402687c328ca0f6fe132ebd8ccdf613600c5422d4a2a81",
+    "subject01_walk_ID.sto": "4cf120373352a471b6c67de69c7c631ede488ab71a0bc595008e441add9019df",
+    "subject01.osim": "e85ef0d31577f2d027b579a64f3455eb8b9887a024835ef6b9108bf023ecc468",
+}
+
+
+@pytest.mark.parametrize("name", list(SHA256))
+def test_shipped_file_is_upstream(name: str) -> None:
+    assert hashlib.sha256((DATA / name).read_bytes()).hexdigest() == SHA256[name]
 
 
 def test_readers() -> None:
