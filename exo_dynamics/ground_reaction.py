@@ -172,6 +172,8 @@ class Support:
     trail_force_var: tuple[float, float] = (0.0, 0.0)
     alt_trail_force: tuple[float, float] | None = None  # the other rule's, for the std
     toward_com: bool = False  # fore-aft forces from the VPP rule (trail_force[0] unused)
+    s_single: float | None = None  # rolling COP fraction in single support (None: from My)
+    fixed_cop: bool = False  # double support: nominal COPs kept, not shifted to meet My
 
     @property
     def double(self) -> bool:
@@ -232,7 +234,13 @@ def split(
     fz_safe = fz if abs(fz) > 1e-6 else 1e-6
     if not support.double:
         (foot,) = support.feet
-        cop = np.array([-my / fz_safe, kin.sole_y[foot], 0.0])
+        x = -my / fz_safe
+        if support.s_single is not None:
+            x = kin.heel_x[foot] + support.s_single * (kin.toe_x[foot] - kin.heel_x[foot])
+        if support.toward_com:  # the force points at the centre of mass
+            xc, zc = kin.com
+            fx = fz * (xc - x) / zc
+        cop = np.array([x, kin.sole_y[foot], 0.0])
         return {foot: FootLoad(np.array([fx, 0.0, fz]), cop)}
     trail, lead = support.feet
     fz_t = float(np.clip(support.trail_force[1], 0.0, max(fz, 0.0)))
@@ -244,6 +252,8 @@ def split(
     }
     nominal[lead] += cop_shift
     shift = (-my - sum(nominal[f] * force[f][1] for f in (trail, lead))) / fz_safe
+    if support.fixed_cop:
+        shift = 0.0
     cop = {f: nominal[f] + shift for f in (trail, lead)}
     if support.toward_com:  # each force points at the centre of mass, the rest by Fz share
         xc, zc = kin.com
@@ -288,6 +298,7 @@ def frame_torques(
     support: Support,
     var: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
     eps: float = 1e-6,
+    wrench: np.ndarray | None = None,
 ) -> FrameResult:
     """Torques of one frame (q, qd, qdd in ``COORDINATES`` order) and their uncertainty.
 
@@ -300,7 +311,7 @@ def frame_torques(
     d_q, d_v = d_q.copy(), d_v.copy()
     d_a = np.triu(d_a) + np.triu(d_a, 1).T
     kin = frame_kinematics(biped, qp)
-    w = base_wrench(biped, kin, rnea)
+    w = base_wrench(biped, kin, rnea) if wrench is None else np.asarray(wrench, float)
     loads = split(w, support, kin)
     tau = _torques(biped, rnea, kin, loads)
     n = model.nv
@@ -319,11 +330,14 @@ def frame_torques(
         )
     g_r = np.eye(n)
     g_r[:, base] += dh_dw @ kin.s_inv
+    # g() splits the wrench of the dynamics; with a given (filtered) wrench its differences
+    # are taken from its own value here, not from tau.
+    tau0 = tau if wrench is None else g(rnea, kin)
     g_q = np.empty((n, n))
     for i in range(n):
         dq = np.zeros(n)
         dq[i] = eps
-        g_q[:, i] = (g(rnea, frame_kinematics(biped, qp + dq)) - tau) / eps
+        g_q[:, i] = (g(rnea, frame_kinematics(biped, qp + dq)) - tau0) / eps
     var_tau = np.zeros(n)
     w_var = np.zeros(3)
     if var is not None and all(np.all(np.isfinite(x)) for x in var):
@@ -341,18 +355,18 @@ def frame_torques(
             if fvar > 0:
                 tf = list(support.trail_force)
                 tf[comp] += 1.0
-                sens = g(rnea, kin, _with(support, trail_force=tuple(tf))) - tau
+                sens = g(rnea, kin, _with(support, trail_force=tuple(tf))) - tau0
                 var_tau += sens**2 * fvar
         if support.share_std > 0:
             tf = (
                 support.trail_force[0] + support.share_std * w[0],
                 support.trail_force[1] + support.share_std * w[1],
             )
-            var_tau += (g(rnea, kin, _with(support, trail_force=tf)) - tau) ** 2
-        var_tau += (g(rnea, kin, support, COP_STD) - tau) ** 2
+            var_tau += (g(rnea, kin, _with(support, trail_force=tf)) - tau0) ** 2
+        var_tau += (g(rnea, kin, support, COP_STD) - tau0) ** 2
         if support.alt_trail_force is not None:  # rule ambiguity: anterior split unknown
             alt = _with(support, trail_force=support.alt_trail_force, toward_com=False)
-            var_tau += (g(rnea, kin, alt) - tau) ** 2
+            var_tau += (g(rnea, kin, alt) - tau0) ** 2
     return FrameResult(
         biped.from_pin(tau),
         biped.from_pin(np.sqrt(var_tau)),
@@ -449,8 +463,18 @@ def plan_support(
     wrench_var: np.ndarray | None = None,
     timing_std: float = TIMING_STD,
     rule: str = "vpp",
+    cop: str = "moment",
+    fore_aft: str = "dynamics",
 ) -> list[Support]:
     """Contact plan of every frame (offline: uses hindsight for t_to and the COPs).
+
+    ``cop``: ``moment`` puts the single-support COP where the total moment says and shifts
+    the double-support COPs to meet it; ``rolling`` rolls each COP along its foot with the
+    stance progress (:func:`rolling_fraction`) and leaves the moment to the pelvis residual.
+    ``fore_aft``: ``dynamics`` gives a single-support foot the whole fore-aft force of the
+    dynamics; ``toward_com`` (with ``rolling``) points its force from the COP at the centre of
+    mass, as the ``vpp`` split does in double support, so doubly differentiated horizontal
+    motion does not enter.
 
     ``wrenches`` (T, 3): total planar wrench per frame; ``kins``: per-frame kinematics;
     ``intervals``: stance intervals. A frame with no foot in contact (detection gap) puts the
@@ -473,29 +497,71 @@ def plan_support(
             out.append(Support((lowest_foot(kins[k]),)))
             continue
         if len(cs) == 1 or cs[0].foot == cs[1].foot:
-            out.append(Support((cs[0].foot,)))
+            sup = Support((cs[0].foot,))
+            roll = cop == "rolling"
+            out.append(_rolling(sup, cs, float(t), fore_aft == "toward_com") if roll else sup)
             continue
         lead_c, trail_c = sorted(cs[:2], key=lambda c: -c.start)
         t_hs = lead_c.start if np.isfinite(lead_c.start) else float(times[0])
         t_to = trail_c.end if np.isfinite(trail_c.end) else float(times[-1])
         t_ds = max(t_to - t_hs, 1e-3)
         k_hs, k_to = frame(t_hs), frame(t_to)
-        out.append(
-            double_support(
-                trail_c.foot,
-                lead_c.foot,
-                float((t - t_hs) / t_ds),
-                t_ds,
-                at(t_hs, wrenches),
-                at(t_hs, wrench_var),
-                wrenches[k],
-                cop_fraction(kins[k_hs], wrenches[k_hs], trail_c.foot),
-                cop_fraction(kins[k_to], wrenches[k_to], lead_c.foot),
-                rule,
-                timing_std,
-            )
+        sup = double_support(
+            trail_c.foot,
+            lead_c.foot,
+            float((t - t_hs) / t_ds),
+            t_ds,
+            at(t_hs, wrenches),
+            at(t_hs, wrench_var),
+            wrenches[k],
+            cop_fraction(kins[k_hs], wrenches[k_hs], trail_c.foot),
+            cop_fraction(kins[k_to], wrenches[k_to], lead_c.foot),
+            rule,
+            timing_std,
         )
+        out.append(_rolling(sup, cs, float(t)) if cop == "rolling" else sup)
     return out
+
+
+ROLLING_KNOTS = (
+    (0.0, 0.05, 0.15, 0.25, 0.35, 0.45, 0.55, 0.65, 0.75, 0.85, 0.95, 1.0),
+    (-0.10, -0.07, 0.11, 0.23, 0.29, 0.30, 0.28, 0.29, 0.33, 0.43, 0.57, 0.62),
+)
+"""COP fraction along the heel -> toe line against stance progress (``cop: rolling``): the
+median of both feet of CapacitiveSensingDataset subjects 01-03 (real treadmill walks, belt COP
+against the chain EKF's feet; the development set, see docs/wearable_real_data.md)."""
+
+
+def rolling_fraction(progress: float) -> float:
+    """Nominal COP fraction along heel -> toe at ``progress`` (0 = heel strike, 1 = toe
+    off) of a stance.
+    """
+    return float(np.interp(progress, *ROLLING_KNOTS))
+
+
+def _stance_progress(c: ContactInterval, t: float) -> float | None:
+    if not (np.isfinite(c.start) and np.isfinite(c.end)) or c.end <= c.start:
+        return None
+    return float(np.clip((t - c.start) / (c.end - c.start), 0.0, 1.0))
+
+
+def _rolling(sup: Support, cs: Sequence[ContactInterval], t: float,
+             toward_com: bool = False) -> Support:
+    """``sup`` with rolling COPs from the stance progress of its contact intervals (and, with
+    ``toward_com``, a single-support fore-aft force pointing from the COP at the COM).
+    """
+    by_foot = {c.foot: c for c in cs}
+    if not sup.double:
+        c = by_foot.get(sup.feet[0])
+        p = None if c is None else _stance_progress(c, t)
+        if p is None:
+            return sup
+        return _with(sup, s_single=rolling_fraction(p), toward_com=toward_com)
+    trail, lead = sup.feet
+    pt, pl = _stance_progress(by_foot[trail], t), _stance_progress(by_foot[lead], t)
+    if pt is None or pl is None:
+        return sup
+    return _with(sup, s_trail=rolling_fraction(pt), s_lead=rolling_fraction(pl), fixed_cop=True)
 
 
 DS_DEFAULT = 0.12  # s: double-support duration assumed live until one has been seen
@@ -643,6 +709,17 @@ def frame_wrench(
     return kin, w, np.asarray(w_var, float)
 
 
+def lowpass(t: np.ndarray, x: np.ndarray, cutoff_hz: float) -> np.ndarray:
+    """Zero-lag 2nd-order Butterworth low-pass of ``x`` (T, k) sampled at ``t``."""
+    from scipy.signal import butter, filtfilt  # lazy: scipy.signal is slow to import
+
+    rate = 1.0 / float(np.median(np.diff(t)))
+    if cutoff_hz >= 0.5 * rate:
+        return x
+    b, a = butter(2, cutoff_hz / (0.5 * rate))
+    return filtfilt(b, a, x, axis=0)
+
+
 def estimate(
     biped: Biped,
     t: np.ndarray,
@@ -653,10 +730,16 @@ def estimate(
     var: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
     timing_std: float = TIMING_STD,
     rule: str = "vpp",
+    cop: str = "moment",
+    lowpass_hz: float = 0.0,
+    fore_aft: str = "dynamics",
 ) -> GroundReactionResult:
     """Ground reaction and joint torques of a whole trial (arrays (T, 9), COORDINATES order).
 
     ``var``: per-frame variances (T, 9) of q, qd, qdd, or None (no kinematic uncertainty).
+    ``cop``, ``fore_aft``: see :func:`plan_support`. ``lowpass_hz`` > 0: the total ground wrench is
+    low-passed (2nd-order Butterworth, forward and backward) before it is split, which keeps
+    soft-tissue and differentiation spikes of real kinematics out of the loads.
     """
     if not intervals:
         raise GroundReactionError("no contact interval: cannot place the ground reaction")
@@ -666,7 +749,10 @@ def estimate(
         vk = None if var is None else (var[0][k], var[1][k], var[2][k])
         kin, wr[k], wvar[k] = frame_wrench(biped, q[k], qd[k], qdd[k], vk)
         kins.append(kin)
-    support = plan_support(t, wr, kins, intervals, wvar, timing_std, rule)
+    filtered = lowpass_hz > 0 and t.size > 12
+    if filtered:
+        wr = lowpass(t, wr, lowpass_hz)
+    support = plan_support(t, wr, kins, intervals, wvar, timing_std, rule, cop, fore_aft)
     frames = [
         frame_torques(
             biped,
@@ -675,6 +761,7 @@ def estimate(
             qdd[k],
             support[k],
             None if var is None else (var[0][k], var[1][k], var[2][k]),
+            wrench=wr[k] if filtered else None,
         )
         for k in range(t.size)
     ]

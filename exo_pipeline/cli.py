@@ -12,7 +12,7 @@ import numpy as np
 
 from exo_dynamics.model import COORDINATES, JOINTS
 from exo_msgs_py import topics
-from exo_pipeline import live_cmd, seeds_cmd, size_cmd
+from exo_pipeline import import_cmd, live_cmd, seeds_cmd, size_cmd
 from exo_pipeline.bagio import BagError, read_bag
 from exo_pipeline.config import ConfigError, load_config
 from exo_pipeline.offline import ProcessError, Result, process_bag, summary
@@ -172,6 +172,7 @@ def build_parser() -> argparse.ArgumentParser:
     live_cmd.add_parsers(sub)
     size_cmd.add_parser(sub)
     seeds_cmd.add_parser(sub)
+    import_cmd.add_parsers(sub)
     return p
 
 
@@ -180,7 +181,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args))
-    except (ConfigError, BagError, ProcessError, ValueError) as exc:
+    except (ConfigError, BagError, ProcessError, ValueError, *import_cmd.errors()) as exc:
         print(f"exo {args.command}: error: {exc}", file=sys.stderr)
         return 2
 

@@ -34,16 +34,28 @@ class GrfSettings:
     ``source``: ``plates`` (measured) or ``estimated`` (floating-base dynamics, no plates
     needed; ``split``: ``ren`` | ``ren_vertical`` | ``vpp``, see
     ``exo_dynamics.ground_reaction``; ``heel_strike_delay``: s from a foot-kinematics heel
-    strike to the contact it starts, see ``exo_pipeline.wearable_torques.HS_DELAY``).
+    strike to the contact it starts, see ``exo_pipeline.wearable_torques.HS_DELAY``; ``cop``:
+    ``moment`` or ``rolling``, ``fore_aft``: ``dynamics`` or ``toward_com``, and
+    ``lowpass_hz`` on the total wrench, offline, see
+    ``exo_dynamics.ground_reaction.estimate``).
     """
 
     max_gap: float = 0.05
     source: str = "plates"
     split: str = "vpp"
     heel_strike_delay: float = 0.023
+    cop: str = "moment"
+    lowpass_hz: float = 0.0
+    fore_aft: str = "dynamics"
 
     def __post_init__(self) -> None:
-        """Validate ``source`` and ``split``."""
+        """Validate ``source``, ``split``, ``cop`` and ``lowpass_hz``."""
+        if self.cop not in ("moment", "rolling"):
+            raise TypeError(f"grf: cop {self.cop!r} (moment | rolling)")
+        if self.fore_aft not in ("dynamics", "toward_com"):
+            raise TypeError(f"grf: fore_aft {self.fore_aft!r} (dynamics | toward_com)")
+        if not isinstance(self.lowpass_hz, int | float) or not 0.0 <= self.lowpass_hz <= 100.0:
+            raise TypeError(f"grf: lowpass_hz {self.lowpass_hz!r}: a number in 0-100 Hz (0 = off)")
         splits = ("ren", "ren_vertical", "vpp")
         if self.source not in ("plates", "estimated") or self.split not in splits:
             raise TypeError(

@@ -107,9 +107,13 @@ def estimate_torques(
     rule: str = "vpp",
     events: list[ge.GaitEvent] | None = None,
     hs_delay: float = HS_DELAY,
+    cop: str = "moment",
+    lowpass_hz: float = 0.0,
+    fore_aft: str = "dynamics",
 ) -> WearableTorques:
     """Torques and uncertainty for an estimate stream; contact from its own kinematics
-    (Zeni events) unless ``events`` are given.
+    (Zeni events) unless ``events`` are given; ``cop``, ``lowpass_hz``, ``fore_aft`` as
+    :func:`exo_dynamics.ground_reaction.estimate`.
     """
     t = np.array([e.t for e in ests])
     q, qd, qdd = (np.array([getattr(e, a) for e in ests]) for a in ("q", "qd", "qdd"))
@@ -118,7 +122,10 @@ def estimate_torques(
         var = None  # e.g. Butterworth: no variances -> contact term only
     evs = contact_events(biped, t, q) if events is None else events
     iv = intervals(evs, hs_delay)
-    res = gr.estimate(biped, t, q, qd, qdd, iv, var, rule=rule)  # type: ignore[arg-type]
+    res = gr.estimate(
+        biped, t, q, qd, qdd, iv, var, rule=rule, cop=cop, lowpass_hz=lowpass_hz,  # type: ignore[arg-type]
+        fore_aft=fore_aft,
+    )
     return WearableTorques(
         t, res.tau, res.tau_std, res.tau_std_kinematics, res.wrench, res.loads, res.support,
         evs, plate_tau,
@@ -196,6 +203,9 @@ def apply(
             tau.copy() if has_plates else None,
             getattr(cfg.grf, "split", "vpp"),
             hs_delay=getattr(cfg.grf, "heel_strike_delay", HS_DELAY),
+            cop=getattr(cfg.grf, "cop", "moment"),
+            lowpass_hz=getattr(cfg.grf, "lowpass_hz", 0.0),
+            fore_aft=getattr(cfg.grf, "fore_aft", "dynamics"),
         )
     except gr.GroundReactionError as exc:
         notes.append(f"grf.source estimated: {exc}; plate-based torques kept")

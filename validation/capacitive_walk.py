@@ -1,0 +1,290 @@
+"""Wearable path on real treadmill walks (CapacitiveSensingDataset subset): IMUs alone
+against the split belts.
+
+For one bag written by ``exo import opensense`` (eight Xsens IMUs, two belts) and its
+config: the chain EKF's joint states, the ground reaction estimated without the belts, and
+the torques; measured against the belts (per-foot vertical and fore-aft force, centre of
+pressure in single support, heel strike and toe off from the belt force) and against the
+plate-based torques with the same IMU kinematics.
+
+The belts are in the lab while the model's pelvis stays near x = 0, and the subject drifts
+fore-aft on the treadmill. The reference therefore moves the belts' centre of pressure by
+``drift(t)``: the two-stride moving average of the total centre of pressure minus that of
+the model's centre of mass (over a stride the mean COP lies under the mean COM). Only this
+slow term is taken from the belts; the COP's course under each foot is left as measured.
+The IMU-belt sync offset is the lag that best aligns the total vertical force from the IMU
+kinematics with the belts' (cross-correlation, whole trial).
+
+Run: ``python -m validation.capacitive_walk BAG [BAG ...]`` (each with ``BAG.yaml``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from exo_dynamics.contact import FootLoad
+from exo_dynamics.inverse_dynamics import rnea_with_loads
+from exo_dynamics.model import COORDINATES, Biped, center_of_mass
+from exo_pipeline import wearable_torques
+from exo_pipeline.config import PipelineConfig, load_config
+from exo_pipeline.offline import estimate_states, load_trial
+from exo_sensors import gait_events as ge
+from exo_sensors.joint_filter import Estimate
+
+BELTS = {"foot_r": "belt_r", "foot_l": "belt_l"}
+CONTACT_N = 20.0  # belt force onset / offset level, N (as the plate detector)
+HIP_KNEE = ("hip_r", "knee_r", "hip_l", "knee_l")
+
+
+@dataclass
+class BeltSeries:
+    """Measured load per foot at the kinematic stamps: force (T, 3), COP (T, 3), world."""
+
+    force: dict[str, np.ndarray]
+    cop: dict[str, np.ndarray]
+
+
+@dataclass
+class TrialReport:
+    """Figures of one trial (forces in % body weight, COP in cm, times in ms)."""
+
+    name: str
+    sync_lag_ms: float
+    figures: dict[str, float] = field(default_factory=dict)
+
+
+def belt_series(trial: object, t: np.ndarray) -> BeltSeries:
+    """Belt force and COP per foot at stamps ``t`` (belts sampled with the IMUs)."""
+    force, cop = {}, {}
+    for foot, name in BELTS.items():
+        buf = trial.plates[name]  # type: ignore[attr-defined]
+        tb = np.asarray(buf.t)
+        w = np.array(buf.w)
+        f, m = w[:, :3], w[:, 3:]
+        fi = np.column_stack([np.interp(t, tb, f[:, i]) for i in range(3)])
+        mi = np.column_stack([np.interp(t, tb, m[:, i]) for i in range(3)])
+        c = np.zeros_like(fi)
+        ok = fi[:, 2] > CONTACT_N
+        c[ok, 0] = -mi[ok, 1] / fi[ok, 2]
+        c[ok, 1] = mi[ok, 0] / fi[ok, 2]
+        force[foot], cop[foot] = fi, c
+    return BeltSeries(force, cop)
+
+
+def moving_average(x: np.ndarray, n: int) -> np.ndarray:
+    """Centred moving average over ``n`` samples (edges use the samples there are)."""
+    k = np.ones(n)
+    return np.convolve(x, k, "same") / np.convolve(np.ones_like(x), k, "same")
+
+
+def drift(belts: BeltSeries, com_x: np.ndarray, window: int) -> np.ndarray:
+    """Fore-aft offset of the model in the lab (see the module docstring)."""
+    fz = sum(belts.force[f][:, 2] for f in BELTS)
+    mx = sum(belts.force[f][:, 2] * belts.cop[f][:, 0] for f in BELTS)
+    cop_avg = moving_average(mx, window) / np.maximum(moving_average(fz, window), 1.0)
+    return cop_avg - moving_average(com_x, window)
+
+
+def plate_torques(biped: Biped, ests: list[Estimate], belts: BeltSeries,
+                  shift: np.ndarray) -> np.ndarray:
+    """Torques (T, 9) with the belts' loads, COP moved by ``-shift`` (the drift)."""
+    out = np.empty((len(ests), len(COORDINATES)))
+    for k, e in enumerate(ests):
+        w = {}
+        for foot in BELTS:
+            f = belts.force[foot][k]
+            if f[2] > CONTACT_N:
+                c = belts.cop[foot][k].copy()
+                c[0] -= shift[k]
+                w[foot] = FootLoad(f, c).wrench
+        tau = rnea_with_loads(biped, biped.to_pin(e.q), biped.to_pin(e.qd), biped.to_pin(e.qdd), w)
+        out[k] = biped.from_pin(tau)
+    return out
+
+
+def total_vertical(biped: Biped, ests: list[Estimate]) -> np.ndarray:
+    """Total vertical ground force implied by the kinematics: m (a_com,z + g)."""
+    model, data = biped.model, biped.data
+    m = pin.computeTotalMass(model)
+    out = np.empty(len(ests))
+    for k, e in enumerate(ests):
+        pin.centerOfMass(model, data, biped.to_pin(e.q), biped.to_pin(e.qd), biped.to_pin(e.qdd))
+        out[k] = m * (data.acom[0][2] + 9.81)
+    return out
+
+
+def sync_lag(est: np.ndarray, meas: np.ndarray, rate: float, max_lag: int = 30) -> float:
+    """Lag (s, positive: the IMUs late) maximising the correlation of two force series."""
+    a, b = est - est.mean(), meas - meas.mean()
+    best, lag = -np.inf, 0
+    for s in range(-max_lag, max_lag + 1):
+        x, y = (a[s:], b[: len(b) - s]) if s >= 0 else (a[:s], b[-s:])
+        c = float(np.dot(x, y) / (np.linalg.norm(x) * np.linalg.norm(y)))
+        if c > best:
+            best, lag = c, s
+    return lag / rate
+
+
+def belt_events(t: np.ndarray, fz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Heel strikes and toe offs: the belt force crossing ``CONTACT_N`` up and down."""
+    on = fz > CONTACT_N
+    up = np.flatnonzero(~on[:-1] & on[1:])
+    down = np.flatnonzero(on[:-1] & ~on[1:])
+
+    def cross(i: np.ndarray) -> np.ndarray:
+        return t[i] + (CONTACT_N - fz[i]) / (fz[i + 1] - fz[i]) * (t[i + 1] - t[i])
+
+    return cross(up), cross(down)
+
+
+def event_errors(kin: np.ndarray, ref: np.ndarray, tol: float = 0.15) -> np.ndarray:
+    """Signed time errors (s) of each reference event's nearest detected one within ``tol``."""
+    if kin.size == 0:
+        return np.empty(0)
+    out = []
+    for r in ref:
+        d = kin - r
+        i = int(np.argmin(np.abs(d)))
+        if abs(d[i]) <= tol:
+            out.append(d[i])
+    return np.array(out)
+
+
+def _r(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.corrcoef(a, b)[0, 1])
+
+
+def _rms(a: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(a**2)))
+
+
+def evaluate(bag: str | Path, cfg: PipelineConfig, skip: float = 2.0,
+             start: float | None = None) -> TrialReport:
+    """Every figure of one trial; ``skip`` s after the first estimate are left out (the
+    standing start); ``start`` s: run the estimator from there only.
+    """
+    trial = load_trial(bag, cfg)
+    if start is not None and trial.sensors is not None:
+        trial.sensors.steps = [s for s in trial.sensors.steps if s[0] >= start]
+    ests, _ = estimate_states(trial, cfg)
+    biped = cfg.biped()
+    t = np.array([e.t for e in ests])
+    rate = 1.0 / float(np.median(np.diff(t)))
+    belts = belt_series(trial, t)
+    q = np.array([e.q for e in ests])
+    com_x = np.array([center_of_mass(biped, biped.to_pin(qq))[0] for qq in q])
+    d = drift(belts, com_x, round(2 * 1.2 * rate))
+    ref_tau = plate_torques(biped, ests, belts, d)
+    wt = wearable_torques.estimate_torques(
+        biped, ests, hs_delay=cfg.grf.heel_strike_delay, cop=cfg.grf.cop,
+        lowpass_hz=cfg.grf.lowpass_hz, rule=cfg.grf.split, fore_aft=cfg.grf.fore_aft,
+    )
+    keep = t >= t[0] + skip
+    mass = cfg.subject.mass
+    bw = mass * 9.81
+    fz_meas = sum(belts.force[f][:, 2] for f in BELTS)
+    lag = sync_lag(total_vertical(biped, ests)[keep], fz_meas[keep], rate)
+    rep = TrialReport(Path(bag).name, 1000 * lag)
+    fig = rep.figures
+    for foot in BELTS:
+        est_f = np.array([ld[foot].force if foot in ld else np.zeros(3) for ld in wt.loads])
+        est_c = np.array([ld[foot].cop[0] if foot in ld else np.nan for ld in wt.loads])
+        meas_f = belts.force[foot]
+        s = foot[-1]
+        for axis, name in ((2, "vertical"), (0, "fore_aft")):
+            a, b = est_f[keep, axis], meas_f[keep, axis]
+            fig[f"{name}_r_{s}"] = _r(a, b)
+            fig[f"{name}_rmse_bw_{s}"] = 100 * _rms(a - b) / bw
+        other = next(f for f in BELTS if f != foot)
+        ss = keep & (meas_f[:, 2] > 0.2 * bw) & (belts.force[other][:, 2] < CONTACT_N)
+        ss &= np.isfinite(est_c)
+        fig[f"cop_rmse_cm_{s}"] = 100 * _rms(est_c[ss] - (belts.cop[foot][ss, 0] - d[ss]))
+        hs_ref, to_ref = belt_events(t, meas_f[:, 2])
+        leg = "right" if s == "r" else "left"
+        hs = np.array([wearable_torques.contact_time(e, cfg.grf.heel_strike_delay)
+                       for e in wt.events if e.leg == leg and e.event == ge.HEEL_STRIKE])
+        to = np.array([e.time for e in wt.events if e.leg == leg and e.event == ge.TOE_OFF])
+        lo = t[0] + skip
+        for kind, det, ref in (("hs", hs, hs_ref), ("to", to, to_ref)):
+            err = event_errors(det, ref[ref > lo]) - lag
+            fig[f"{kind}_mean_ms_{s}"] = 1000 * float(np.mean(err)) if err.size else np.nan
+            fig[f"{kind}_mae_ms_{s}"] = 1000 * float(np.mean(np.abs(err))) if err.size else np.nan
+            fig[f"{kind}_found_{s}"] = float(err.size) / max(int(np.sum(ref > lo)), 1)
+    for j in HIP_KNEE:
+        i = COORDINATES.index(j)
+        a, b = wt.tau[keep, i], ref_tau[keep, i]
+        ok = np.isfinite(a) & np.isfinite(b)
+        fig[f"tau_r_{j}"] = _r(a[ok], b[ok])
+        fig[f"tau_rmse_nmkg_{j}"] = _rms(a[ok] - b[ok]) / mass
+        std = wt.tau_std[keep, i][ok]
+        fig[f"tau_cover1sd_{j}"] = float(np.mean(np.abs(a[ok] - b[ok]) <= std))
+        fig[f"tau_std_rms_nmkg_{j}"] = _rms(std) / mass
+    return rep
+
+
+GOAL_ROW = (
+    ("vertical r", "vertical_r"), ("vertical RMSE %BW", "vertical_rmse_bw"),
+    ("fore-aft r", "fore_aft_r"), ("fore-aft RMSE %BW", "fore_aft_rmse_bw"),
+    ("COP RMSE cm (single)", "cop_rmse_cm"), ("HS MAE ms", "hs_mae_ms"),
+    ("TO MAE ms", "to_mae_ms"),
+)
+
+
+def table_row(rep: TrialReport) -> str:
+    """One markdown row: right/left per GRF and event figure, hip/knee torque r and RMSE."""
+    f = rep.figures
+    cells = [rep.name, f"{rep.sync_lag_ms:+.0f}"]
+    for _, key in GOAL_ROW:
+        cells.append(f"{f[key + '_r']:.2f}/{f[key + '_l']:.2f}")
+    kinds = ("tau_r", "tau_rmse_nmkg", "tau_cover1sd", "tau_std_rms_nmkg")
+    cells.extend("/".join(f"{f[f'{k}_{j}']:.2f}" for j in HIP_KNEE) for k in kinds)
+    return "| " + " | ".join(cells) + " |"
+
+
+def table_header() -> str:
+    """Header of :func:`table_row`."""
+    names = ["trial", "sync ms", *(n + " r/l" for n, _ in GOAL_ROW),
+             "torque r hip_r/knee_r/hip_l/knee_l", "torque RMSE N m/kg", "within 1 std",
+             "RMS of std N m/kg"]
+    return "| " + " | ".join(names) + " |\n|" + "---|" * len(names)
+
+
+def _override(cfg: PipelineConfig, pairs: list[str]) -> PipelineConfig:
+    kw: dict[str, object] = {}
+    for p in pairs:
+        key, _, val = p.partition("=")
+        kw[key] = float(val) if key == "lowpass_hz" else val
+    return replace(cfg, grf=replace(cfg.grf, **kw))
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Print the figures of each bag given (``--table``: one markdown row each)."""
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("bags", nargs="+")
+    p.add_argument("--start", type=float, help="run the estimator from this time (s)")
+    p.add_argument("--table", action="store_true", help="markdown rows of the goal figures")
+    p.add_argument("--grf", nargs="*", default=[], metavar="KEY=VALUE",
+                   help="override grf settings of the bag's config, e.g. cop=moment")
+    args = p.parse_args(argv)
+    if args.table:
+        print(table_header())
+    for bag in args.bags:
+        cfg = _override(load_config(str(bag).rstrip("/") + ".yaml"), args.grf)
+        rep = evaluate(bag, cfg, start=args.start)
+        if args.table:
+            print(table_row(rep), flush=True)
+            continue
+        print(f"{rep.name}: IMU-belt sync lag {rep.sync_lag_ms:+.0f} ms")
+        for k, v in rep.figures.items():
+            print(f"  {k:<24} {v:8.3f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
