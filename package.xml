@@ -24,7 +24,8 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
-  <!-- filterpy and rosbags have no rosdep keys: pip install filterpy==2.0.0 rosbags==0.11.9 -->
+  <!-- filterpy, rosbags and mcap have no rosdep keys:
+       pip install filterpy==2.0.0 rosbags==0.11.9 mcap==1.6.0 -->
 
   <test_depend>python3-pytest</test_depend>
 

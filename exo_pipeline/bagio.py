@@ -73,24 +73,36 @@ class RawMessage:
 def _connections_messages(
     path: str | Path, topics: Sequence[str] | None
 ) -> Iterator[tuple[Any, int, bytes, AnyReader]]:
-    path = Path(path)
-    if not path.exists():
-        raise BagError(f"bag {path} does not exist")
+    path = _checked(path)
     try:
         with AnyReader([path], default_typestore=get_typestore()) as reader:
             conns = [c for c in reader.connections if topics is None or c.topic in topics]
             for conn, log_ns, raw in reader.messages(connections=conns):
                 yield conn, log_ns, raw, reader
-    except (AnyReaderError, ReaderError) as exc:
+    except (AnyReaderError, ReaderError, FileNotFoundError) as exc:
         raise BagError(f"cannot read bag {path}: {exc}") from exc
+
+
+def _checked(path: str | Path) -> Path:
+    """``path`` once it exists and is readable: a folder without ``metadata.yaml`` is
+    reindexed, a truncated mcap file raises (:func:`exo_pipeline.bag_recover.check_readable`).
+    """
+    from exo_pipeline.bag_recover import check_readable
+
+    path = Path(path)
+    if not path.exists():
+        raise BagError(f"bag {path} does not exist")
+    check_readable(path)
+    return path
 
 
 def bag_topics(path: str | Path) -> dict[str, tuple[str, int]]:
     """Topic -> (type, message count) of a bag."""
+    path = _checked(path)
     try:
-        with AnyReader([Path(path)], default_typestore=get_typestore()) as reader:
+        with AnyReader([path], default_typestore=get_typestore()) as reader:
             return {c.topic: (c.msgtype, c.msgcount) for c in reader.connections}
-    except (AnyReaderError, ReaderError) as exc:
+    except (AnyReaderError, ReaderError, FileNotFoundError) as exc:
         raise BagError(f"cannot read bag {path}: {exc}") from exc
 
 

@@ -13,6 +13,7 @@ import numpy as np
 from exo_dynamics.model import COORDINATES, JOINTS
 from exo_msgs_py import topics
 from exo_pipeline import import_cmd, live_cmd, seeds_cmd, size_cmd
+from exo_pipeline.bag_recover import add_parser as add_bag_parser
 from exo_pipeline.bagio import BagError, read_bag
 from exo_pipeline.config import ConfigError, load_config
 from exo_pipeline.offline import ProcessError, Result, process_bag, summary
@@ -172,6 +173,7 @@ def build_parser() -> argparse.ArgumentParser:
     live_cmd.add_parsers(sub)
     size_cmd.add_parser(sub)
     seeds_cmd.add_parser(sub)
+    add_bag_parser(sub)
     import_cmd.add_parsers(sub)
     return p
 

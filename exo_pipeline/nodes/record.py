@@ -3,6 +3,13 @@
 A topic is subscribed once discovery knows its type; the subscription is reliable when every
 publisher of the topic is reliable, best effort otherwise (a reliable subscriber would not
 match a best-effort sensor driver). The bag time of a message is its receive time.
+
+Crash-safe: an mcap bag is written with :class:`~exo_pipeline.mcap_bag.McapBagWriter`, whose
+chunk in progress is ended and handed to the OS every ``flush_period`` (0.5 s; checked at each
+message and on a timer a quarter of that), so a recorder killed with ``kill -9`` loses the
+messages of the last ``flush_period`` or so and those still in DDS queues; ``exo bag recover``
+makes such a bag whole (footer, ``metadata.yaml``, which is otherwise written at close). A
+sqlite3 bag (rosbags' writer) is committed as often.
 """
 
 from __future__ import annotations
@@ -18,6 +25,7 @@ from rosbags.rosbag2.errors import WriterError
 
 from exo_msgs_py.typestore import get_typestore
 from exo_pipeline.bagio import STORAGE, BagError
+from exo_pipeline.mcap_bag import McapBagWriter
 from exo_pipeline.nodes.base import output_qos, sensor_qos
 from exo_pipeline.nodes.play import ros_class
 
@@ -26,7 +34,13 @@ class Recorder:
     """Subscribes ``topics`` on ``node`` as they appear and writes them to ``out``."""
 
     def __init__(
-        self, node: Any, topics: Sequence[str], out: str | Path, storage: str = "mcap"
+        self,
+        node: Any,
+        topics: Sequence[str],
+        out: str | Path,
+        storage: str = "mcap",
+        flush_period: float = 0.5,
+        fsync: bool = False,
     ) -> None:
         path = Path(out)
         if path.exists():
@@ -39,13 +53,12 @@ class Recorder:
         self._conns: dict[str, Any] = {}
         self._subs: dict[str, Any] = {}
         self._ts = get_typestore()
-        try:
-            self._writer = Writer(path, version=9, storage_plugin=STORAGE[storage])
-            self._writer.open()
-        except WriterError as exc:
-            raise BagError(f"cannot create bag {path}: {exc}") from exc
+        self._bag = McapBagWriter(path, fsync=fsync) if storage == "mcap" else _Sqlite3Bag(path)
+        self.flush_period = flush_period
+        self._flushed = time.monotonic()
         self.discover()
         self._timer = node.create_timer(0.2, self.discover)
+        self._flush_timer = node.create_timer(flush_period / 4, self._flush_due)
 
     def _qos(self, topic: str) -> QoSProfile:
         infos = self.node.get_publishers_info_by_topic(topic)
@@ -67,7 +80,7 @@ class Recorder:
                 self.node.get_logger().warning(f"{topic}: type {msgtype} unknown; not recorded")
                 self._subs[topic] = None
                 continue
-            self._conns[topic] = self._writer.add_connection(topic, msgtype, typestore=self._ts)
+            self._conns[topic] = self._bag.add_typed_connection(topic, msgtype, self._ts)
             self.counts[topic] = 0
             self._subs[topic] = self.node.create_subscription(
                 ros_class(msgtype),
@@ -78,14 +91,54 @@ class Recorder:
             )
 
     def _write(self, topic: str, raw: bytes) -> None:
-        self._writer.write(self._conns[topic], time.time_ns(), raw)
+        self._bag.write(self._conns[topic], time.time_ns(), raw)
         self.counts[topic] += 1
+        self._flush_due()
+
+    def _flush_due(self) -> None:
+        if time.monotonic() - self._flushed >= self.flush_period:
+            self.flush()
+
+    def flush(self) -> None:
+        """Put everything received so far into the file (readable after a crash)."""
+        self._flushed = time.monotonic()
+        if self._bag.pending:
+            self._bag.flush()
 
     def close(self) -> None:
         """Stop recording and finish the bag."""
         self.node.destroy_timer(self._timer)
+        self.node.destroy_timer(self._flush_timer)
         for sub in self._subs.values():
             if sub is not None:
                 self.node.destroy_subscription(sub)
         self._subs = dict.fromkeys(self._subs)
+        self._bag.close()
+
+
+class _Sqlite3Bag:
+    """rosbags' sqlite3 writer with :class:`McapBagWriter`'s methods; :meth:`flush` commits
+    (rosbags keeps one transaction open until close).
+    """
+
+    def __init__(self, path: Path) -> None:
+        try:
+            self._writer = Writer(path, version=9, storage_plugin=STORAGE["sqlite3"])
+            self._writer.open()
+        except WriterError as exc:
+            raise BagError(f"cannot create bag {path}: {exc}") from exc
+        self.pending = 0
+
+    def add_typed_connection(self, topic: str, msgtype: str, typestore: Any) -> Any:
+        return self._writer.add_connection(topic, msgtype, typestore=typestore)
+
+    def write(self, conn: Any, log_ns: int, raw: bytes) -> None:
+        self._writer.write(conn, log_ns, raw)
+        self.pending += 1
+
+    def flush(self) -> None:
+        self._writer.storage.conn.commit()  # the Sqlite3Writer's connection
+        self.pending = 0
+
+    def close(self) -> None:
         self._writer.close()

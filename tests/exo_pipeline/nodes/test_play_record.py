@@ -54,7 +54,8 @@ def test_play_timing_and_loop(live):
     assert times[1000] - times[999] == 10_000_000
 
 
-def test_record_what_play_publishes(rclpy_context, live, tmp_path):
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_record_what_play_publishes(rclpy_context, live, tmp_path, storage):
     from rclpy.executors import SingleThreadedExecutor
 
     executor = SingleThreadedExecutor(context=rclpy_context)
@@ -67,7 +68,7 @@ def test_record_what_play_publishes(rclpy_context, live, tmp_path):
     player = Player(src, clock=True)
     pubs = [player.publisher(m.topic, m.msgtype) for m in messages[:20]]
     out = tmp_path / "rec"
-    rec = Recorder(dst, wanted, out)
+    rec = Recorder(dst, wanted, out, storage)
     try:
         assert live.spin_until(executor, lambda: len(rec.counts) == 2)
         assert live.wait_matched(executor, set(pubs))
@@ -81,6 +82,10 @@ def test_record_what_play_publishes(rclpy_context, live, tmp_path):
         src.destroy_node()
         dst.destroy_node()
     back = list(read_bag(out))
+    # Per topic in publication order; across topics the bag has the receive order, which the
+    # executor's turn between the two subscriptions may swap under load.
+    back = sorted(back, key=lambda b: wanted.index(b.topic))
+    messages = sorted(messages, key=lambda m: wanted.index(m.topic))
     assert [b.topic for b in back] == [m.topic for m in messages]
     ts = get_typestore()
     for b, m in zip(back, messages, strict=True):
