@@ -1,5 +1,6 @@
 """Offline pipeline on synthetic trials with known torques; bag round trips; bad input."""
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -272,13 +273,25 @@ def test_synth_is_deterministic_for_a_seed(tmp_path):
 
 def test_demo_bag_is_what_exo_synth_writes(tmp_path):
     """The shipped bag is reproducible: its first second equals a fresh 1 s synth with the
-    command in config/demo.yaml (noise is drawn in time order, so a prefix matches).
+    command in config/demo.yaml (noise is drawn in time order, so a prefix matches). Topics,
+    stamps and every non-float field must match exactly; floats to 1e-6 (relative), far below
+    the bag's 1 N / 0.5 deg noise: BLAS kernels differ between CPUs in the last bits
+    (measured: 1e-11 N on the plates).
     """
     assert (
         main(["synth", "--out", str(tmp_path / "b"), "--plate-noise", "1.0", "--duration", "1.0"])
         == 0
     )
     demo = Path(__file__).parents[2] / "bags" / "walk_5kmh"
-    fresh = [(m.topic, m.log_ns, repr(m.msg)) for m in read_bag(tmp_path / "b")]
-    shipped = [(m.topic, m.log_ns, repr(m.msg)) for m in read_bag(demo) if m.log_ns < 10**9]
+    number = re.compile(r"-?\d+\.\d+(?:e[-+]?\d+)?")
+
+    def split(msgs):
+        text = [(m.topic, m.log_ns, re.sub(r"\s+", "", number.sub("#", repr(m.msg))))
+                for m in msgs]
+        vals = [float(v) for m in msgs for v in number.findall(repr(m.msg))]
+        return text, np.array(vals)
+
+    fresh, f_vals = split(list(read_bag(tmp_path / "b")))
+    shipped, s_vals = split([m for m in read_bag(demo) if m.log_ns < 10**9])
     assert fresh == shipped
+    np.testing.assert_allclose(f_vals, s_vals, rtol=1e-6, atol=1e-9)
