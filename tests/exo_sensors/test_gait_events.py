@@ -131,7 +131,7 @@ def all_sources(speed: float) -> dict[str, dict[str, list]]:
 
 
 # (mean low, mean high, max) in ms per source and event; see the module docstring of
-# exo_sensors.gait_events and the README for why each bias exists.
+# exo_sensors.gait_events and docs/gait_sizing_seeds.md for why each bias exists.
 BOUNDS = {
     # the smoothstep load ramp needs 9-21 ms to reach 20 N (slowest at 3 km/h)
     ("plate 20/10 N", ge.HEEL_STRIKE): (0.0, 25.0, 30.0),

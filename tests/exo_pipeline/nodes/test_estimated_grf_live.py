@@ -115,8 +115,8 @@ def test_live_torques_against_truth_and_hindsight(replay):
     bag with the default split: live causal 0.514, offline hindsight contact 0.511 (same
     causal Kalman estimates; Ren's STA: 0.646 / 0.634). Both are dominated by the causal
     Kalman's lag on 0.5 deg angles (its plate-based torques are off by 19-25 N m too, see
-    README); bound 0.6 leaves about 15 % for platform round-off moving an event by a frame.
-    A load on the wrong foot or a broken base-row wrench gives several N m/kg.
+    docs/accuracy.md); bound 0.6 leaves about 15 % for platform round-off moving an event by
+    a frame. A load on the wrong foot or a broken base-row wrench gives several N m/kg.
     """
     truth_t = np.array([stamp_seconds(m.header.stamp) for m in replay.truth])
     truth = np.array([by_name(m, "effort") for m in replay.truth])
