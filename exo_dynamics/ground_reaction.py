@@ -29,7 +29,7 @@ Method
   predict GRF from kinematics by Wagner H, Schmitz O, Bostrom KJ, "The virtual pivot point
   concept improves predictions of ground reaction forces", Front Bioeng Biotechnol
   12:1286644, 2024 (doi:10.3389/fbioe.2024.1286644); here the pivot is put at the centre of
-  mass (no height tuned). On subject01 it beats both Ren rules at every joint (README).
+  mass (no height tuned). On subject01 it beats both Ren rules at every joint (docs/wearable.md).
 * **COP in double support (rolling foot).** Nominal COPs roll along each foot's heel-toe line:
   the trailing one from its single-support COP at ``t_hs`` to the toe at ``t_to``, the leading
   one from the heel at ``t_hs`` to its own single-support COP at ``t_to``; both are then
@@ -55,7 +55,7 @@ gait-event detectors); nothing here knows how the walk was generated.
 from __future__ import annotations
 
 from collections import deque
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -709,17 +709,6 @@ def frame_wrench(
     return kin, w, np.asarray(w_var, float)
 
 
-def lowpass(t: np.ndarray, x: np.ndarray, cutoff_hz: float) -> np.ndarray:
-    """Zero-lag 2nd-order Butterworth low-pass of ``x`` (T, k) sampled at ``t``."""
-    from scipy.signal import butter, filtfilt  # lazy: scipy.signal is slow to import
-
-    rate = 1.0 / float(np.median(np.diff(t)))
-    if cutoff_hz >= 0.5 * rate:
-        return x
-    b, a = butter(2, cutoff_hz / (0.5 * rate))
-    return filtfilt(b, a, x, axis=0)
-
-
 def estimate(
     biped: Biped,
     t: np.ndarray,
@@ -731,15 +720,15 @@ def estimate(
     timing_std: float = TIMING_STD,
     rule: str = "vpp",
     cop: str = "moment",
-    lowpass_hz: float = 0.0,
+    wrench_filter: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
     fore_aft: str = "dynamics",
 ) -> GroundReactionResult:
     """Ground reaction and joint torques of a whole trial (arrays (T, 9), COORDINATES order).
 
     ``var``: per-frame variances (T, 9) of q, qd, qdd, or None (no kinematic uncertainty).
-    ``cop``, ``fore_aft``: see :func:`plan_support`. ``lowpass_hz`` > 0: the total ground wrench is
-    low-passed (2nd-order Butterworth, forward and backward) before it is split, which keeps
-    soft-tissue and differentiation spikes of real kinematics out of the loads.
+    ``cop``, ``fore_aft``: see :func:`plan_support`. ``wrench_filter(t, wrenches)``: applied
+    to the total ground wrench (T, 3) before it is split (e.g. a zero-lag low-pass, which
+    keeps soft-tissue and differentiation spikes of real kinematics out of the loads).
     """
     if not intervals:
         raise GroundReactionError("no contact interval: cannot place the ground reaction")
@@ -749,9 +738,9 @@ def estimate(
         vk = None if var is None else (var[0][k], var[1][k], var[2][k])
         kin, wr[k], wvar[k] = frame_wrench(biped, q[k], qd[k], qdd[k], vk)
         kins.append(kin)
-    filtered = lowpass_hz > 0 and t.size > 12
-    if filtered:
-        wr = lowpass(t, wr, lowpass_hz)
+    filtered = wrench_filter is not None
+    if wrench_filter is not None:
+        wr = wrench_filter(t, wr)
     support = plan_support(t, wr, kins, intervals, wvar, timing_std, rule, cop, fore_aft)
     frames = [
         frame_torques(

@@ -37,7 +37,7 @@ class GrfSettings:
     strike to the contact it starts, see ``exo_pipeline.wearable_torques.HS_DELAY``; ``cop``:
     ``moment`` or ``rolling``, ``fore_aft``: ``dynamics`` or ``toward_com``, and
     ``lowpass_hz`` on the total wrench, offline, see
-    ``exo_dynamics.ground_reaction.estimate``).
+    ``exo_pipeline.wearable_torques.estimate_torques``).
     """
 
     max_gap: float = 0.05

@@ -60,6 +60,30 @@ def series_from_bag(bag: str | Path) -> tuple[dict[str, SensorSeries], float]:
     return out, rate
 
 
+def series_from_tables(
+    accel: opensense.Table, gyro: opensense.Table, orientation: opensense.Table | None,
+    window: tuple[float, float] | None = None,
+) -> tuple[dict[str, SensorSeries], float]:
+    """What :func:`series_from_bag` reads back, straight from the imported files (the
+    samples :func:`opensense.write_bag` keeps), and the sample rate (Hz).
+    """
+    lo, hi = window if window is not None else (-np.inf, np.inf)
+    keep = (accel.t >= lo) & (accel.t < hi)
+    cols = {} if orientation is None else {lab: i for i, lab in enumerate(orientation.labels)}
+    out = {}
+    for i, lab in enumerate(accel.labels):
+        seg = opensense.segment_of(lab)
+        if seg is None:
+            continue
+        quat = None
+        if lab in cols and orientation is not None:
+            quat = orientation.values[keep, cols[lab]][:, [1, 2, 3, 0]]  # w x y z -> x y z w
+        out[seg] = SensorSeries(accel.values[keep, i], gyro.values[keep, i], quat)
+    t = accel.t[keep]
+    rate = 1.0 / float(np.median(np.diff(t))) if t.size > 1 else 100.0
+    return out, rate
+
+
 def _mount_yaml(mounts: Mapping[str, Mount]) -> dict[str, Any]:
     return {
         s: {k: [round(v, 6) for v in vals] for k, vals in m.to_config().items()}
@@ -101,8 +125,7 @@ def cmd_import_opensense(args: argparse.Namespace) -> int:
         raise ConfigError("--window: END must be after START (s)")
     window = tuple(args.window) if args.window else None
     facts = opensense.write_bag(args.out, accel, gyro, ori, belts, bt, window)  # type: ignore[arg-type]
-    series, rate = series_from_bag(args.out)
-    cal = calibrate(series, rate)
+    cal = calibrate(*series_from_tables(accel, gyro, ori, window))  # type: ignore[arg-type]
     biped = build_biped(make_subject(args.mass, args.height))
     cfg = starter_config(args.mass, args.height, mounts_from_calibration(biped, cal), facts.belts)
     cfg_path = Path(str(args.out).rstrip("/") + ".yaml")
@@ -125,11 +148,10 @@ def _write_config(path: Path, cfg: Mapping[str, Any], cal: Calibration, origin: 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
     """Calibrate the mountings of a bag's IMUs and write them into the config."""
-    load_config(args.config)  # valid before we touch it
+    cfg = load_config(args.config)  # valid before we touch it
     raw = dict(read_yaml_mapping(args.config) or {})
     series, rate = series_from_bag(args.bag)
     cal = calibrate(series, rate)
-    cfg = load_config(args.config)
     mounts = mounts_from_calibration(cfg.biped(), cal)
     sensors = dict(raw.get("sensors") or {})
     sensors["imu"] = _mount_yaml(mounts)

@@ -77,10 +77,7 @@ def read_trc(path: str | Path) -> Table:
 def read_quaternions(path: str | Path) -> Table:
     """An OpenSense ``*_Orientations.sto``: one ``w,x,y,z`` quaternion per sensor column."""
     lines = _lines(path)
-    try:
-        head = next(i for i, s in enumerate(lines) if s.strip() == "endheader")
-    except StopIteration as exc:
-        raise OpenSenseError(f"{path}: no 'endheader' line") from exc
+    head = _end_of_header(path, lines)
     labels = lines[head + 1].split("\t")[1:]
     t, vals = [], []
     for n, line in enumerate(lines[head + 2 :], start=head + 3):
@@ -101,15 +98,20 @@ def read_quaternions(path: str | Path) -> Table:
 def read_mot(path: str | Path) -> dict[str, np.ndarray]:
     """An OpenSim ``.mot`` / ``.sto`` table: column name -> values (``time`` included)."""
     lines = _lines(path)
-    try:
-        head = next(i for i, s in enumerate(lines) if s.strip() == "endheader")
-    except StopIteration as exc:
-        raise OpenSenseError(f"{path}: no 'endheader' line") from exc
+    head = _end_of_header(path, lines)
     names = lines[head + 1].split()
     rows = _numbers(path, lines[head + 2 :])
     if rows.shape[1] != len(names):
         raise OpenSenseError(f"{path}: {rows.shape[1]} columns for {len(names)} names")
     return {n: rows[:, i] for i, n in enumerate(names)}
+
+
+def _end_of_header(path: str | Path, lines: Sequence[str]) -> int:
+    """Index of the ``endheader`` line of an OpenSim table."""
+    try:
+        return next(i for i, s in enumerate(lines) if s.strip() == "endheader")
+    except StopIteration as exc:
+        raise OpenSenseError(f"{path}: no 'endheader' line") from exc
 
 
 def _lines(path: str | Path) -> list[str]:

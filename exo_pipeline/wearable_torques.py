@@ -31,7 +31,7 @@ from exo_dynamics import ground_reaction as gr
 from exo_dynamics.model import BASE, COORDINATES, FEET, JOINTS, Biped
 from exo_pipeline.gait_outputs import KinematicEventStep, kinematic_events
 from exo_sensors import gait_events as ge
-from exo_sensors.joint_filter import Estimate
+from exo_sensors.joint_filter import Estimate, zero_lag_lowpass
 
 GRF_SOURCES = ("plates", "estimated")
 SPLIT_RULES = ("ren", "ren_vertical", "vpp")
@@ -112,8 +112,9 @@ def estimate_torques(
     fore_aft: str = "dynamics",
 ) -> WearableTorques:
     """Torques and uncertainty for an estimate stream; contact from its own kinematics
-    (Zeni events) unless ``events`` are given; ``cop``, ``lowpass_hz``, ``fore_aft`` as
-    :func:`exo_dynamics.ground_reaction.estimate`.
+    (Zeni events) unless ``events`` are given; ``cop``, ``fore_aft`` as
+    :func:`exo_dynamics.ground_reaction.estimate`; ``lowpass_hz`` > 0 low-passes the total
+    wrench (:func:`exo_sensors.joint_filter.zero_lag_lowpass`, 4th order two-pass).
     """
     t = np.array([e.t for e in ests])
     q, qd, qdd = (np.array([getattr(e, a) for e in ests]) for a in ("q", "qd", "qdd"))
@@ -122,8 +123,13 @@ def estimate_torques(
         var = None  # e.g. Butterworth: no variances -> contact term only
     evs = contact_events(biped, t, q) if events is None else events
     iv = intervals(evs, hs_delay)
+    filt = None
+    if lowpass_hz > 0 and t.size > 12:
+        def filt(tt: np.ndarray, w: np.ndarray) -> np.ndarray:
+            return zero_lag_lowpass(tt, w, lowpass_hz)
+
     res = gr.estimate(
-        biped, t, q, qd, qdd, iv, var, rule=rule, cop=cop, lowpass_hz=lowpass_hz,  # type: ignore[arg-type]
+        biped, t, q, qd, qdd, iv, var, rule=rule, cop=cop, wrench_filter=filt,  # type: ignore[arg-type]
         fore_aft=fore_aft,
     )
     return WearableTorques(

@@ -16,8 +16,10 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
 
-GRAVITY = 9.81
+from exo_sensors.imu_model import GRAVITY
+
 LEG_SEGMENTS = ("thigh_r", "shank_r", "thigh_l", "shank_l")
 """Segments whose gyro sign rule (fast forward swing) holds."""
 
@@ -91,12 +93,8 @@ def _unit(v: np.ndarray) -> np.ndarray:
 
 
 def _rot(q: np.ndarray) -> np.ndarray:
-    x, y, z, w = q / np.linalg.norm(q)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
+    """Rotation matrix of an x, y, z, w quaternion (normalised)."""
+    return pin.Quaternion(np.asarray(q, float) / np.linalg.norm(q)).matrix()
 
 
 def _principal_axis(gyro: np.ndarray, z: np.ndarray) -> np.ndarray:
@@ -131,10 +129,10 @@ def calibrate(series: Mapping[str, SensorSeries], rate: float,
         if len(gw) < int(2 * rate) or np.linalg.norm(gw.std(axis=0)) < 0.2:
             raise CalibrationError(f"{seg}: too little movement after the still window")
         y = _principal_axis(gw, z_axis[seg])
-        if seg in LEG_SEGMENTS or seg.startswith("foot"):
+        if seg in LEG_SEGMENTS:
             rate_fwd = -(gw @ y)  # segment angle rate about -y if y is right
             hi, lo = np.percentile(rate_fwd, [99.5, 0.5])
-            if seg in LEG_SEGMENTS and hi < -lo:
+            if hi < -lo:
                 y = -y
         y_axis[seg] = y
     quats = {seg: s.quat for seg, s in series.items() if s.quat is not None}

@@ -244,17 +244,10 @@ class KalmanBank:
         return x_out, v_out
 
 
-def butterworth_states(
-    t: np.ndarray,
-    z: np.ndarray,
-    cutoff_hz: float,
-    order: int = 4,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Zero-lag low-pass of samples ``z`` (T, n) at times ``t``, then q, qd, qdd from a
-    quintic interpolating spline of the filtered signal. Gaps (NaN) are linearly bridged
-    before filtering. ``order`` is the order of the forward-backward filter (each pass is
-    half of it): 4 is Winter's zero-lag 4th-order filter; OpenSim's ID tool (a 3rd-order
-    IIR run both ways) corresponds to 6.
+def zero_lag_lowpass(t: np.ndarray, z: np.ndarray, cutoff_hz: float, order: int = 4) -> np.ndarray:
+    """Butterworth low-pass of samples ``z`` (T, n) at times ``t`` run forward and backward
+    (``order`` is the two-pass order: each pass is half of it); gaps (NaN) are linearly
+    bridged first, a column with fewer than two samples stays NaN.
     """
     dt = float(np.median(np.diff(t)))
     fs = 1.0 / dt
@@ -271,6 +264,21 @@ def butterworth_states(
         filled = np.interp(t, t[ok], col[ok])
         padlen = min(3 * max(len(a), len(b)) * 10, len(t) - 1)
         zf[:, j] = filtfilt(b, a, filled, padlen=padlen, padtype="odd")
+    return zf
+
+
+def butterworth_states(
+    t: np.ndarray,
+    z: np.ndarray,
+    cutoff_hz: float,
+    order: int = 4,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Zero-lag low-pass of samples ``z`` (T, n) at times ``t`` (:func:`zero_lag_lowpass`),
+    then q, qd, qdd from a quintic interpolating spline of the filtered signal. ``order`` 4
+    is Winter's zero-lag 4th-order filter; OpenSim's ID tool (a 3rd-order IIR run both ways)
+    corresponds to 6.
+    """
+    zf = zero_lag_lowpass(t, z, cutoff_hz, order)
     good = np.all(np.isfinite(zf), axis=0)
     q, qd, qdd = (np.full_like(zf, np.nan) for _ in range(3))
     if good.any() and len(t) > 5:

@@ -28,13 +28,14 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from exo_dynamics.contact import FootLoad
+from exo_dynamics.contact import FootLoad, plate_load
 from exo_dynamics.inverse_dynamics import rnea_with_loads
 from exo_dynamics.model import COORDINATES, Biped, center_of_mass
 from exo_pipeline import wearable_torques
 from exo_pipeline.config import PipelineConfig, load_config
 from exo_pipeline.offline import estimate_states, load_trial
 from exo_sensors import gait_events as ge
+from exo_sensors.imu_model import GRAVITY
 from exo_sensors.joint_filter import Estimate
 
 BELTS = {"foot_r": "belt_r", "foot_l": "belt_l"}
@@ -59,21 +60,19 @@ class TrialReport:
     figures: dict[str, float] = field(default_factory=dict)
 
 
-def belt_series(trial: object, t: np.ndarray) -> BeltSeries:
-    """Belt force and COP per foot at stamps ``t`` (belts sampled with the IMUs)."""
+def belt_series(trial: object, t: np.ndarray, cfg: PipelineConfig) -> BeltSeries:
+    """Belt force and COP per foot at stamps ``t`` (belts sampled with the IMUs; COP zero
+    where the belt carries no more than its threshold).
+    """
     force, cop = {}, {}
     for foot, name in BELTS.items():
         buf = trial.plates[name]  # type: ignore[attr-defined]
-        tb = np.asarray(buf.t)
-        w = np.array(buf.w)
-        f, m = w[:, :3], w[:, 3:]
-        fi = np.column_stack([np.interp(t, tb, f[:, i]) for i in range(3)])
-        mi = np.column_stack([np.interp(t, tb, m[:, i]) for i in range(3)])
-        c = np.zeros_like(fi)
-        ok = fi[:, 2] > CONTACT_N
-        c[ok, 0] = -mi[ok, 1] / fi[ok, 2]
-        c[ok, 1] = mi[ok, 0] / fi[ok, 2]
-        force[foot], cop[foot] = fi, c
+        tb, w = np.asarray(buf.t), np.array(buf.w)
+        wi = np.column_stack([np.interp(t, tb, w[:, i]) for i in range(6)])
+        loads = [plate_load(cfg.plates[name], row[:3], row[3:]) for row in wi]
+        force[foot] = np.array([wi[k, :3] if ld is None else ld.force
+                                for k, ld in enumerate(loads)])
+        cop[foot] = np.array([np.zeros(3) if ld is None else ld.cop for ld in loads])
     return BeltSeries(force, cop)
 
 
@@ -109,13 +108,15 @@ def plate_torques(biped: Biped, ests: list[Estimate], belts: BeltSeries,
 
 
 def total_vertical(biped: Biped, ests: list[Estimate]) -> np.ndarray:
-    """Total vertical ground force implied by the kinematics: m (a_com,z + g)."""
+    """Total vertical ground force implied by the kinematics alone, unfiltered:
+    m (a_com,z + g).
+    """
     model, data = biped.model, biped.data
     m = pin.computeTotalMass(model)
     out = np.empty(len(ests))
     for k, e in enumerate(ests):
         pin.centerOfMass(model, data, biped.to_pin(e.q), biped.to_pin(e.qd), biped.to_pin(e.qdd))
-        out[k] = m * (data.acom[0][2] + 9.81)
+        out[k] = m * (data.acom[0][2] + GRAVITY)
     return out
 
 
@@ -176,7 +177,7 @@ def evaluate(bag: str | Path, cfg: PipelineConfig, skip: float = 2.0,
     biped = cfg.biped()
     t = np.array([e.t for e in ests])
     rate = 1.0 / float(np.median(np.diff(t)))
-    belts = belt_series(trial, t)
+    belts = belt_series(trial, t, cfg)
     q = np.array([e.q for e in ests])
     com_x = np.array([center_of_mass(biped, biped.to_pin(qq))[0] for qq in q])
     d = drift(belts, com_x, round(2 * 1.2 * rate))
@@ -187,7 +188,7 @@ def evaluate(bag: str | Path, cfg: PipelineConfig, skip: float = 2.0,
     )
     keep = t >= t[0] + skip
     mass = cfg.subject.mass
-    bw = mass * 9.81
+    bw = mass * GRAVITY
     fz_meas = sum(belts.force[f][:, 2] for f in BELTS)
     lag = sync_lag(total_vertical(biped, ests)[keep], fz_meas[keep], rate)
     rep = TrialReport(Path(bag).name, 1000 * lag)
