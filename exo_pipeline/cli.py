@@ -12,7 +12,7 @@ import numpy as np
 
 from exo_dynamics.model import COORDINATES, JOINTS
 from exo_msgs_py import topics
-from exo_pipeline import import_cmd, live_cmd, seeds_cmd, size_cmd
+from exo_pipeline import cli_args, import_cmd, live_cmd, seeds_cmd, size_cmd
 from exo_pipeline.bag_recover import add_parser as add_bag_parser
 from exo_pipeline.bagio import BagError, read_bag
 from exo_pipeline.config import ConfigError, load_config
@@ -154,14 +154,17 @@ def build_parser() -> argparse.ArgumentParser:
     sy.add_argument("--activity", choices=("walk", "sit_to_stand"), default="walk",
                     help="treadmill walk, or seed 004's rise from a seat (seat plate)")
     sy.add_argument("--speed", type=float, default=5.0, help="km/h (3-7)")
-    sy.add_argument("--duration", type=float, default=10.0, help="s")
-    sy.add_argument("--mass", type=float, default=65.0)
-    sy.add_argument("--height", type=float, default=1.78)
-    sy.add_argument("--rate", type=float, default=100.0, help="kinematics Hz")
-    sy.add_argument("--plate-rate", type=float, default=1000.0, help="plates Hz")
-    sy.add_argument("--noise-deg", type=float, default=0.5, help="joint-angle noise std")
-    sy.add_argument("--noise-mm", type=float, default=1.0, help="pelvis position noise std")
-    sy.add_argument("--plate-noise", type=float, default=0.0, help="plate force noise std, N")
+    sy.add_argument("--duration", type=cli_args.positive, default=10.0, help="s")
+    sy.add_argument("--mass", type=cli_args.positive, default=65.0)
+    sy.add_argument("--height", type=cli_args.positive, default=1.78)
+    sy.add_argument("--rate", type=cli_args.positive, default=100.0, help="kinematics Hz")
+    sy.add_argument("--plate-rate", type=cli_args.positive, default=1000.0, help="plates Hz")
+    sy.add_argument("--noise-deg", type=cli_args.non_negative, default=0.5,
+                    help="joint-angle noise std")
+    sy.add_argument("--noise-mm", type=cli_args.non_negative, default=1.0,
+                    help="pelvis position noise std")
+    sy.add_argument("--plate-noise", type=cli_args.non_negative, default=0.0,
+                    help="plate force noise std, N")
     sy.add_argument("--seed", type=int, default=0)
     sy.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap")
     add_synth_sensor_arguments(sy)

@@ -15,7 +15,8 @@ import threading
 import time
 from typing import Any
 
-from exo_pipeline.bagio import BagError
+from exo_pipeline import cli_args
+from exo_pipeline.bagio import BagError, bag_topics
 
 
 def _network(args: argparse.Namespace) -> None:
@@ -56,9 +57,13 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     config = params.read_yaml(args.config)
     _network(args)
-    from exo_pipeline.nodes.suite import run
+    from exo_pipeline.nodes.suite import NODES, run
 
     only = tuple(n for n in (args.nodes or "").split(",") if n) or None
+    known = [name for name, _, _ in NODES]
+    unknown = sorted(set(only or ()) - set(known))
+    if unknown:
+        raise ValueError(f"--nodes: unknown {', '.join(unknown)}; choose from {', '.join(known)}")
     return run(
         config,
         _ros_args(args.ros_args),
@@ -76,6 +81,14 @@ def cmd_play(args: argparse.Namespace) -> int:
 
     from exo_pipeline.nodes.play import Player, play, read_raw
 
+    if args.topics:
+        have = bag_topics(args.bag)
+        missing = sorted(set(args.topics) - set(have))
+        if missing:
+            raise ValueError(
+                f"--topics: {', '.join(missing)} not in {args.bag} "
+                f"(it has {', '.join(sorted(have))})"
+            )
     messages = list(read_raw(args.bag, args.topics or None))  # fail early on a bad bag
     context = _init()
     stop = _stop_event()
@@ -140,7 +153,7 @@ def add_parsers(sub: Any) -> None:
     r = sub.add_parser("run", help="the live node suite in one process")
     r.add_argument("--config", required=True, help="pipeline YAML (or ros__parameters file)")
     r.add_argument("--executor", choices=("events", "single"), default="events")
-    r.add_argument("--duration", type=float, help="stop after this many seconds")
+    r.add_argument("--duration", type=cli_args.positive, help="stop after this many seconds")
     r.add_argument(
         "--hop",
         choices=("direct", "dds"),
@@ -165,17 +178,20 @@ def add_parsers(sub: Any) -> None:
     r.set_defaults(func=cmd_run)
     p = sub.add_parser("play", help="publish a bag's topics with their timing")
     p.add_argument("bag")
-    p.add_argument("--rate", type=float, default=1.0, help="speed factor (0: as fast as possible)")
+    p.add_argument("--rate", type=cli_args.non_negative, default=1.0,
+                   help="speed factor (0: as fast as possible)")
     p.add_argument("--loop", action="store_true", help="repeat, shifting stamps each pass")
     p.add_argument("--clock", action="store_true", help="also publish /clock (bag time)")
     p.add_argument("--topics", nargs="+", help="only these topics")
-    p.add_argument("--wait", type=float, default=1.0, help="s to wait for subscribers first")
+    p.add_argument("--wait", type=cli_args.non_negative, default=1.0,
+                   help="s to wait for subscribers first")
     _common(p)
     p.set_defaults(func=cmd_play)
     rec = sub.add_parser("record", help="record live topics to an mcap bag")
     rec.add_argument("topics", nargs="+", metavar="TOPIC")
     rec.add_argument("--out", required=True, help="output bag, must not exist")
-    rec.add_argument("--duration", type=float, help="stop after this many seconds")
+    rec.add_argument("--duration", type=cli_args.positive,
+                     help="stop after this many seconds")
     rec.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap")
     _common(rec)
     rec.set_defaults(func=cmd_record)
