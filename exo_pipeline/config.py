@@ -34,7 +34,8 @@ class GrfSettings:
     ``source``: ``plates`` (measured) or ``estimated`` (floating-base dynamics, no plates
     needed; ``split``: ``ren`` | ``ren_vertical`` | ``vpp``, see
     ``exo_dynamics.ground_reaction``; ``heel_strike_delay``: s from a foot-kinematics heel
-    strike to the contact it starts, see ``exo_pipeline.wearable_torques.HS_DELAY``; ``cop``:
+    strike to the contact it starts, see ``exo_pipeline.wearable_torques.HS_DELAY``;
+    ``toe_off_lead``: s from the end of a contact to the foot-kinematics toe off; ``cop``:
     ``moment`` or ``rolling``, ``fore_aft``: ``dynamics`` or ``toward_com``, and
     ``lowpass_hz`` on the total wrench, offline, see
     ``exo_pipeline.wearable_torques.estimate_torques``).
@@ -44,6 +45,7 @@ class GrfSettings:
     source: str = "plates"
     split: str = "vpp"
     heel_strike_delay: float = 0.023
+    toe_off_lead: float = 0.0
     cop: str = "moment"
     lowpass_hz: float = 0.0
     fore_aft: str = "dynamics"
@@ -64,6 +66,8 @@ class GrfSettings:
             )
         if not 0.0 <= self.heel_strike_delay <= 0.1:
             raise TypeError(f"grf: heel_strike_delay {self.heel_strike_delay} s not in 0-0.1")
+        if not 0.0 <= self.toe_off_lead <= 0.1:
+            raise TypeError(f"grf: toe_off_lead {self.toe_off_lead} s not in 0-0.1")
 
 
 @dataclass(frozen=True)

@@ -22,6 +22,9 @@ from exo_sensors.calibration import Calibration, CalibrationError, SensorSeries,
 from exo_sensors.imu_model import SEGMENT_JOINT, Mount, default_mounts
 
 IMU = "sensor_msgs/msg/Imu"
+REAL_IMU_TIMING = {"heel_strike_delay": 0.028, "toe_off_lead": 0.034}
+"""Contact timing of the foot-kinematics events on real IMU walks: the mean event errors
+against the belts of CapacitiveSensingDataset subjects 01-03 (the development set)."""
 
 
 def mounts_from_calibration(biped: Any, cal: Calibration) -> dict[str, Mount]:
@@ -107,8 +110,28 @@ def starter_config(mass: float, height: float, mounts: Mapping[str, Mount],
         # Without plates (source: estimated) these settings hold on real IMU walks; see
         # docs/wearable_real_data.md.
         "grf": {"source": "plates" if belts else "estimated", "cop": "rolling",
-                "lowpass_hz": 6.0, "fore_aft": "toward_com"},
+                "lowpass_hz": 6.0, "fore_aft": "toward_com", **REAL_IMU_TIMING},
     }
+
+
+def _align_belts(
+    belts: list[opensense.BeltForces], t: np.ndarray, align: bool
+) -> tuple[list[opensense.BeltForces], str | None]:
+    """Check (and with ``align``, correct) two belts out of step with each other: the later
+    one is brought forward (their common offset to the IMUs is not seen here).
+    """
+    rate = 1.0 / float(np.median(np.diff(t)))
+    right, left = belts
+    lag = opensense.belt_lag(left, right)  # samples the right belt lags the left
+    ms = 1000.0 * lag / rate
+    if abs(ms) < 20.0:
+        return belts, None
+    late = "right" if lag > 0 else "left"
+    if not align:
+        return belts, (f"the {late} belt is {abs(ms):.0f} ms behind the other (their total "
+                       "vertical force dips towards zero): --align-belts brings it forward")
+    fixed = [right.advanced(lag), left] if lag > 0 else [right, left.advanced(-lag)]
+    return fixed, f"the {late} belt was {abs(ms):.0f} ms behind the other: brought forward"
 
 
 def cmd_import_opensense(args: argparse.Namespace) -> int:
@@ -117,15 +140,20 @@ def cmd_import_opensense(args: argparse.Namespace) -> int:
     gyro = opensense.read_trc(args.gyro)
     ori = opensense.read_quaternions(args.orientations) if args.orientations else None
     belts, bt = [], None
+    notes: list[str] = []
     if args.grf:
         table = opensense.read_mot(args.grf)
         belts = opensense.belts_from_mot(table, {"belt_r": "r", "belt_l": "l"})
         bt = table["time"]
+        belts, note = _align_belts(belts, bt, args.align_belts)
+        if note:
+            notes.append(note)
     if args.window and not args.window[1] > args.window[0]:
         raise ConfigError("--window: END must be after START (s)")
     window = tuple(args.window) if args.window else None
     facts = opensense.write_bag(args.out, accel, gyro, ori, belts, bt, window)  # type: ignore[arg-type]
     cal = calibrate(*series_from_tables(accel, gyro, ori, window))  # type: ignore[arg-type]
+    cal.notes[:0] = notes
     biped = build_biped(make_subject(args.mass, args.height))
     cfg = starter_config(args.mass, args.height, mounts_from_calibration(biped, cal), facts.belts)
     cfg_path = Path(str(args.out).rstrip("/") + ".yaml")
@@ -178,6 +206,8 @@ def add_parsers(sub: Any) -> None:
     o.add_argument("--height", type=float, required=True, help="subject height, m")
     o.add_argument("--window", type=float, nargs=2, metavar=("START", "END"),
                    help="keep samples in [START, END) s of file time")
+    o.add_argument("--align-belts", action="store_true",
+                   help="bring a right belt found out of step with the left one back in step")
     o.add_argument("--out", required=True, help="output bag (mcap); config at OUT.yaml")
     o.set_defaults(func=cmd_import_opensense)
     c = sub.add_parser("calibrate", help="IMU mountings from a standing start and walking")

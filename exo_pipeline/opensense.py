@@ -150,6 +150,31 @@ class BeltForces:
         m[:, 2] += self.free
         return m
 
+    def advanced(self, samples: int) -> BeltForces:
+        """The same belt with sample ``k + samples`` at ``k`` (a late channel brought
+        forward), the last sample repeated at the end.
+        """
+        if samples <= 0:
+            return self
+        idx = np.minimum(np.arange(len(self.force)) + samples, len(self.force) - 1)
+        return BeltForces(self.name, self.force[idx], self.cop[idx], self.free[idx])
+
+
+def belt_lag(a: BeltForces, b: BeltForces, max_samples: int = 50) -> int:
+    """How many samples belt ``b`` lags belt ``a`` (negative: leads), from the belts alone:
+    the shift that makes their total vertical force steadiest (smallest std). Walking has no
+    flight phase, so a channel out of step shows as the total dipping towards zero.
+    """
+    fa, fb = a.force[:, 2], b.force[:, 2]
+    n = len(fa)
+
+    def spread(d: int) -> float:
+        if d >= 0:
+            return float(np.std(fa[: n - d] + fb[d:]))
+        return float(np.std(fa[-d:] + fb[: n + d]))
+
+    return min(range(-max_samples, max_samples + 1), key=lambda d: (spread(d), abs(d)))
+
 
 def belts_from_mot(
     table: Mapping[str, np.ndarray], prefixes: Mapping[str, str]

@@ -82,21 +82,24 @@ def contact_events(biped: Biped, t: np.ndarray, q: np.ndarray) -> list[ge.GaitEv
     return kinematic_events(biped, t, q)
 
 
-def contact_time(e: ge.GaitEvent, hs_delay: float = HS_DELAY) -> float:
+def contact_time(e: ge.GaitEvent, hs_delay: float = HS_DELAY, to_lead: float = 0.0) -> float:
     """When ``e`` starts or ends a contact: a foot-kinematics heel strike ``hs_delay`` s
-    after it is reported (Zeni's heel-to-pelvis maximum comes before the foot lands), any
-    other event at its time.
+    after it is reported (Zeni's heel-to-pelvis maximum comes before the foot lands), a
+    foot-kinematics toe off ``to_lead`` s before it, any other event at its time.
     """
-    late = e.event == ge.HEEL_STRIKE and e.source == ge.SOURCE_KINEMATICS
-    return e.time + hs_delay if late else e.time
+    if e.source != ge.SOURCE_KINEMATICS:
+        return e.time
+    if e.event == ge.HEEL_STRIKE:
+        return e.time + hs_delay
+    return e.time - to_lead if e.event == ge.TOE_OFF else e.time
 
 
 def intervals(
-    events: list[ge.GaitEvent], hs_delay: float = HS_DELAY
+    events: list[ge.GaitEvent], hs_delay: float = HS_DELAY, to_lead: float = 0.0
 ) -> list[gr.ContactInterval]:
     """Stance intervals from heel-strike and toe-off events (see :func:`contact_time`)."""
     return gr.intervals_from_events(
-        (_FOOT[e.leg], e.event, contact_time(e, hs_delay)) for e in events
+        (_FOOT[e.leg], e.event, contact_time(e, hs_delay, to_lead)) for e in events
     )
 
 
@@ -110,9 +113,11 @@ def estimate_torques(
     cop: str = "moment",
     lowpass_hz: float = 0.0,
     fore_aft: str = "dynamics",
+    to_lead: float = 0.0,
 ) -> WearableTorques:
     """Torques and uncertainty for an estimate stream; contact from its own kinematics
-    (Zeni events) unless ``events`` are given; ``cop``, ``fore_aft`` as
+    (Zeni events) unless ``events`` are given (``hs_delay``, ``to_lead``: see
+    :func:`contact_time`); ``cop``, ``fore_aft`` as
     :func:`exo_dynamics.ground_reaction.estimate`; ``lowpass_hz`` > 0 low-passes the total
     wrench (:func:`exo_sensors.joint_filter.zero_lag_lowpass`, 4th order two-pass).
     """
@@ -122,7 +127,7 @@ def estimate_torques(
     if not all(np.all(np.isfinite(v)) for v in var):
         var = None  # e.g. Butterworth: no variances -> contact term only
     evs = contact_events(biped, t, q) if events is None else events
-    iv = intervals(evs, hs_delay)
+    iv = intervals(evs, hs_delay, to_lead)
     filt = None
     if lowpass_hz > 0 and t.size > 12:
         def filt(tt: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -148,6 +153,7 @@ class EstimatedTorqueStep:
     biped: Biped
     rule: str = "vpp"
     hs_delay: float = HS_DELAY
+    to_lead: float = 0.0
 
     def __post_init__(self) -> None:
         self.events = KinematicEventStep(self.biped)
@@ -158,7 +164,8 @@ class EstimatedTorqueStep:
         """(torques, std, wrench and foot loads of the frame; the events it confirmed)."""
         evs = self.events.step(est.t, est.q)
         for e in evs:
-            self.support.event(_FOOT[e.leg], e.event, contact_time(e, self.hs_delay))
+            when = contact_time(e, self.hs_delay, self.to_lead)
+            self.support.event(_FOOT[e.leg], e.event, when)
         var = (est.var_q, est.var_qd, est.var_qdd)
         var_ok = var if all(np.all(np.isfinite(v)) for v in var) else None
         kin, w, w_var = gr.frame_wrench(self.biped, est.q, est.qd, est.qdd, var_ok)
@@ -167,10 +174,11 @@ class EstimatedTorqueStep:
 
 
 def estimate_torques_causal(
-    biped: Biped, ests: list[Estimate], rule: str = "vpp", hs_delay: float = HS_DELAY
+    biped: Biped, ests: list[Estimate], rule: str = "vpp", hs_delay: float = HS_DELAY,
+    to_lead: float = 0.0,
 ) -> WearableTorques:
     """:class:`EstimatedTorqueStep` over a stream: what the live nodes publish."""
-    step = EstimatedTorqueStep(biped, rule, hs_delay)
+    step = EstimatedTorqueStep(biped, rule, hs_delay, to_lead)
     frames, events, support = [], [], []
     for e in ests:
         res, evs = step(e)
@@ -212,6 +220,7 @@ def apply(
             cop=getattr(cfg.grf, "cop", "moment"),
             lowpass_hz=getattr(cfg.grf, "lowpass_hz", 0.0),
             fore_aft=getattr(cfg.grf, "fore_aft", "dynamics"),
+            to_lead=getattr(cfg.grf, "toe_off_lead", 0.0),
         )
     except gr.GroundReactionError as exc:
         notes.append(f"grf.source estimated: {exc}; plate-based torques kept")

@@ -329,14 +329,19 @@ class FootKinematicsDetector:
     both ankles, and this leg's shank and foot absolute angles (rad, DESIGN.md signs), e.g.
     from :func:`exo_dynamics.model.foot_points` on the estimated coordinates.
     ``hysteresis``: distance (m) past an extremum that confirms it; ``flat_tol``: foot pitch
-    (rad) that counts as flat. Latency: the time to move ``hysteresis`` past the extremum
-    (about 10-20 ms for 5 mm at walking speeds, measured in the tests).
+    (rad) that counts as flat; ``min_phase``: s after a heel strike (toe off) before a toe off
+    (heel strike) is looked for, a floor under any walking stance or swing, so jitter of
+    real kinematics right after an event cannot confirm the next one. Latency: the time to
+    move ``hysteresis`` past the extremum (about 10-20 ms for 5 mm at walking speeds,
+    measured in the tests).
     """
 
     leg: str
     hysteresis: float = 0.005
     flat_tol: float = np.deg2rad(3.0)
+    min_phase: float = 0.15
     _state: str = "unknown"  # unknown, stance, swing
+    _since: float = -np.inf  # time of the last heel strike or toe off
     _hs: _Extremum = field(default_factory=lambda: _Extremum(1.0, 0.005))
     _to: _Extremum = field(default_factory=lambda: _Extremum(-1.0, 0.005))
     _flat: bool = False
@@ -368,8 +373,9 @@ class FootKinematicsDetector:
         def ev(kind: str, when: float) -> None:
             out.append(GaitEvent(self.leg, kind, when, t, SOURCE_KINEMATICS))
 
+        settled = t - self._since >= self.min_phase
         if self._state in ("unknown", "swing"):
-            hs = self._hs.step(t, heel_x - pelvis_x)
+            hs = self._hs.step(t, heel_x - pelvis_x) if settled else None
             if self._state == "swing" and last:
                 if not self._adjacent and last["lead"] < 0.0 <= lead:
                     ev(MID_SWING, _cross(last["t"], last["lead"], t, lead, 0.0))
@@ -381,8 +387,9 @@ class FootKinematicsDetector:
                 ev(HEEL_STRIKE, hs)
                 self._state, self._flat, self._heel_off = "stance", False, False
                 self._to.reset()
+                self._since, settled = hs, t - hs >= self.min_phase
         if self._state == "stance":
-            to = self._to.step(t, toe_x - pelvis_x)
+            to = self._to.step(t, toe_x - pelvis_x) if settled else None
             if last:
                 if not self._flat and abs(foot) <= self.flat_tol:
                     ev(FOOT_FLAT, t)
@@ -397,6 +404,7 @@ class FootKinematicsDetector:
                 ev(ACCELERATION, to)
                 self._state, self._adjacent, self._vertical = "swing", False, False
                 self._hs.reset()
+                self._since = to
         return out
 
 

@@ -14,5 +14,6 @@ tail -n +2 "$data/subjects.csv" | while IFS=, read -r sub _age height mass _rest
     rm -rf "$out/sub$nn" "$out/sub$nn.yaml"
     "$exo" import opensense --accel "${base}_Accel.trc" --gyro "${base}_Gyro.trc" \
         --orientations "${base}_Orientations.sto" --grf "${base}_GRF.mot" \
-        --mass "$mass" --height "$height" --window "$start" "$end" --out "$out/sub$nn"
+        --mass "$mass" --height "$height" --window "$start" "$end" --align-belts \
+        --out "$out/sub$nn"
 done

@@ -185,6 +185,7 @@ def evaluate(bag: str | Path, cfg: PipelineConfig, skip: float = 2.0,
     wt = wearable_torques.estimate_torques(
         biped, ests, hs_delay=cfg.grf.heel_strike_delay, cop=cfg.grf.cop,
         lowpass_hz=cfg.grf.lowpass_hz, rule=cfg.grf.split, fore_aft=cfg.grf.fore_aft,
+        to_lead=cfg.grf.toe_off_lead,
     )
     keep = t >= t[0] + skip
     mass = cfg.subject.mass
@@ -208,9 +209,13 @@ def evaluate(bag: str | Path, cfg: PipelineConfig, skip: float = 2.0,
         fig[f"cop_rmse_cm_{s}"] = 100 * _rms(est_c[ss] - (belts.cop[foot][ss, 0] - d[ss]))
         hs_ref, to_ref = belt_events(t, meas_f[:, 2])
         leg = "right" if s == "r" else "left"
-        hs = np.array([wearable_torques.contact_time(e, cfg.grf.heel_strike_delay)
-                       for e in wt.events if e.leg == leg and e.event == ge.HEEL_STRIKE])
-        to = np.array([e.time for e in wt.events if e.leg == leg and e.event == ge.TOE_OFF])
+        def times(kind: str, leg: str = leg) -> np.ndarray:
+            return np.array([
+                wearable_torques.contact_time(e, cfg.grf.heel_strike_delay, cfg.grf.toe_off_lead)
+                for e in wt.events if e.leg == leg and e.event == kind
+            ])
+
+        hs, to = times(ge.HEEL_STRIKE), times(ge.TOE_OFF)
         lo = t[0] + skip
         for kind, det, ref in (("hs", hs, hs_ref), ("to", to, to_ref)):
             err = event_errors(det, ref[ref > lo]) - lag
@@ -260,7 +265,8 @@ def _override(cfg: PipelineConfig, pairs: list[str]) -> PipelineConfig:
     kw: dict[str, object] = {}
     for p in pairs:
         key, _, val = p.partition("=")
-        kw[key] = float(val) if key == "lowpass_hz" else val
+        numeric = ("lowpass_hz", "heel_strike_delay", "toe_off_lead")
+        kw[key] = float(val) if key in numeric else val
     return replace(cfg, grf=replace(cfg.grf, **kw))
 
 

@@ -98,7 +98,7 @@ class InverseDynamicsNode(ExoNode):
         self.step: Callable[[Estimate], TorqueResult] = self.torque_step
         if self.estimated:
             self.estimated_step = EstimatedTorqueStep(
-                biped, cfg.grf.split, cfg.grf.heel_strike_delay
+                biped, cfg.grf.split, cfg.grf.heel_strike_delay, cfg.grf.toe_off_lead
             )
             self.step = self._estimated
             self.pub_std = self.create_publisher(

@@ -33,10 +33,13 @@ def _import(tmp: Path, sub: str) -> Path:
     exo = Path(sys.executable).with_name("exo")
     cmd = [str(exo), "import", "opensense", "--accel", f"{base}_Accel.trc", "--gyro",
            f"{base}_Gyro.trc", "--orientations", f"{base}_Orientations.sto", "--grf",
-           f"{base}_GRF.mot", "--mass", str(mass), "--height", str(height), "--out", str(out)]
+           f"{base}_GRF.mot", "--mass", str(mass), "--height", str(height), "--out", str(out),
+           "--align-belts"]
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=300, check=False)
     assert done.returncode == 0, done.stderr
     assert "foot_l: accelerometer reads 12." in done.stdout  # the dataset's known fault, noted
+    late = "the right belt was 100 ms behind the other" in done.stdout
+    assert late == (sub == "08")  # found from the belts alone (test_belts_brought_in_step)
     return out
 
 
@@ -68,6 +71,35 @@ def test_every_imu_sample_counted(bags: dict[str, Path], sub: str) -> None:
         rejected = sum(trial.stats.rejected.get(topic, {}).values())
         assert used + rejected == n == 1200, topic
     assert trial.stats.rejected["/imu/torso"]  # the welded-trunk model has no torso sensor
+
+
+def test_belts_brought_in_step() -> None:
+    """Subject 08's right belt runs 100 ms late: the total vertical force of the two belts
+    then dips towards zero (walking has no flight phase). Found from the belts alone, and
+    the physical oracle holds once it is brought forward: the total's lowest value rises.
+    """
+    from exo_pipeline import opensense
+
+    def total_min(belts: list) -> float:
+        fz = belts[0].force[300:, 2] + belts[1].force[300:, 2]  # walking: after 3 s
+        return float(fz.min() / np.median(fz))
+
+    for sub, expect in (("01", 0), ("08", 10)):
+        table = opensense.read_mot(DATA / f"Sub{sub}" / f"OpenSim_Sub{sub}_CSBaseline_GRF.mot")
+        right, left = opensense.belts_from_mot(table, {"belt_r": "r", "belt_l": "l"})
+        lag = opensense.belt_lag(left, right)
+        assert lag == expect
+        if lag:
+            assert total_min([right.advanced(lag), left]) > total_min([right, left]) + 0.2
+
+
+@pytest.mark.parametrize("sub", sorted(SUBJECTS))
+def test_no_duplicate_kinematic_events(reports: dict, sub: str) -> None:
+    """Every belt heel strike and toe off is matched by a kinematic one within 150 ms."""
+    f = reports[sub][0].figures
+    for kind in ("hs", "to"):
+        for s in "rl":
+            assert f[f"{kind}_found_{s}"] == 1.0
 
 
 @pytest.mark.parametrize("sub", sorted(SUBJECTS))
