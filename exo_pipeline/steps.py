@@ -52,19 +52,43 @@ class InputStats:
 
 @dataclass
 class StampGuard:
-    """Rejects out-of-order and duplicate stamps of one stream."""
+    """Rejects out-of-order, duplicate and far-ahead stamps of one stream, and cannot be
+    poisoned by one bad stamp: a stamp more than ``horizon`` s after the last accepted one is
+    rejected alone, unless ``confirm`` samples in a row agree on the new time (each within
+    ``horizon`` of the one before): then the stream did jump, and the new time is taken
+    (``jumps`` counts it). A stamp before the last accepted one is rejected; more than
+    ``tolerance`` s before it is named a clock jump back.
+    """
 
     last: float | None = None
+    horizon: float = 5.0
+    tolerance: float = 0.5
+    confirm: int = 3
+    jumps: int = 0
+    _ahead: list[float] = field(default_factory=list, repr=False)
 
     def check(self, t: float) -> str | None:
         """Return a rejection reason, or None (and remember ``t``) when ``t`` is new."""
         if not math.isfinite(t):
             return "non-finite stamp"
-        if self.last is not None:
-            if t == self.last:
+        last = self.last
+        if last is not None:
+            if t == last:
                 return "duplicate stamp"
-            if t < self.last:
+            if t < last:
+                if last - t > self.tolerance:
+                    return "clock jumped back (stamp before the stream's time)"
                 return "out-of-order stamp"
+            if t - last > self.horizon:
+                ahead = self._ahead
+                if ahead and not 0.0 < t - ahead[-1] <= self.horizon:
+                    ahead.clear()
+                ahead.append(t)
+                if len(ahead) < self.confirm:
+                    return f"stamp more than {self.horizon:g} s ahead of the stream"
+                ahead.clear()
+                self.jumps += 1
+        self._ahead.clear()
         self.last = t
         return None
 
@@ -148,9 +172,12 @@ class PlateBuffer:
     max_gap: float = 0.05
     t: list[float] = field(default_factory=list)
     w: list[tuple[float, ...]] = field(default_factory=list)  # force, moment (plate frame)
+    guard: StampGuard = field(default_factory=StampGuard)
 
     def add(self, t: float, force: Sequence[float], moment: Sequence[float]) -> bool:
-        """Append a sample; False (counted) when it is non-finite or not after the last."""
+        """Append a sample; False (counted) when it is non-finite or its stamp is rejected
+        (:class:`StampGuard`).
+        """
         return self.add_wrench(t, (*force, *moment))
 
     def add_wrench(self, t: float, wrench: tuple[float, ...]) -> bool:
@@ -159,10 +186,9 @@ class PlateBuffer:
         if not all(map(math.isfinite, wrench)):
             self.stats.reject(self.topic, "non-finite wrench")
             return False
-        if self.t and t <= self.t[-1]:
-            self.stats.reject(
-                self.topic, "duplicate stamp" if t == self.t[-1] else "out-of-order stamp"
-            )
+        reason = self.guard.check(t)
+        if reason:
+            self.stats.reject(self.topic, reason)
             return False
         self.t.append(t)
         self.w.append(wrench)
