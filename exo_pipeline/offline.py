@@ -16,7 +16,7 @@ from exo_dynamics.inverse_dynamics import InverseDynamics
 from exo_dynamics.model import BASE, COORDINATES, JOINTS
 from exo_msgs_py import topics
 from exo_msgs_py.convert import ESTIMATE_FIELDS
-from exo_pipeline import wearable_torques
+from exo_pipeline import plausibility, wearable_torques
 from exo_pipeline.bagio import BagError, BagWriter, open_writer, read_bag, set_floats
 from exo_pipeline.config import PipelineConfig
 from exo_pipeline.gait_outputs import gait_outputs, write_gait
@@ -200,6 +200,11 @@ def process_trial(trial: Trial, cfg: PipelineConfig, show_progress: bool = False
             yield k
 
     ests, notes = estimate_states(trial, cfg, progress)
+    mass = cfg.subject.mass
+    notes += [f"warning: {w}" for w in plausibility.plate_warnings(trial.plates, mass)]
+    if ests:
+        q = np.array([e.q for e in ests])
+        notes += [f"warning: {w}" for w in plausibility.angle_warnings(q)]
     biped = cfg.biped()
     step = TorqueStep(biped, InverseDynamics(biped, cfg.plates), trial.plates)
     tau = np.empty((len(ests), len(COORDINATES)))

@@ -1,0 +1,76 @@
+"""Plausibility of inputs and estimates against physics and anatomy: warnings that name the
+likely cause (units, subject mass), so a number that cannot be right is flagged, not
+published silently.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from exo_dynamics.model import COORDINATES
+from exo_sensors.imu_model import GRAVITY
+
+PEAK_BW = 5.0
+"""A plate's vertical force above this many body weights is not walking, rising or a jump
+landing of a healthy adult (walking peaks at about 1.2, running at 2.5-3)."""
+MEAN_BW = (0.6, 1.4)
+"""While a body stands or walks on the plates, their summed vertical force averages one body
+weight (the centre of mass neither rises nor falls over the trial); outside this band the
+units or the subject's mass are wrong."""
+RANGES_DEG = {
+    "pelvis_tilt": (-60.0, 60.0),
+    "hip_r": (-50.0, 140.0), "hip_l": (-50.0, 140.0),
+    "knee_r": (-20.0, 160.0), "knee_l": (-20.0, 160.0),
+    "ankle_r": (-70.0, 60.0), "ankle_l": (-70.0, 60.0),
+}
+"""Anatomical ranges of motion (flexion / dorsiflexion positive) with about 10 deg margin."""
+
+
+def plate_warnings(plates: Mapping[str, object], mass: float) -> list[str]:
+    """Warnings for plate buffers (``t``, ``w`` rows of force and moment) of a trial."""
+    weight = mass * GRAVITY
+    out = []
+    total: list[np.ndarray] = []
+    for name, buf in plates.items():
+        w = np.asarray(getattr(buf, "w", []), float)
+        if w.size == 0:
+            continue
+        fz = w[:, 2]
+        total.append(np.column_stack([np.asarray(buf.t), fz]))  # type: ignore[attr-defined]
+        peak = float(np.max(np.abs(fz)))
+        if peak > PEAK_BW * weight:
+            out.append(
+                f"plate {name}: vertical force up to {peak / weight:.0f} body weights "
+                f"({peak:.0f} N): wrong units (N expected) or wrong subject.mass ({mass} kg)?"
+            )
+    if total and not out:
+        t0 = max(float(a[0, 0]) for a in total)
+        t1 = min(float(a[-1, 0]) for a in total)
+        if t1 > t0:
+            grid = np.linspace(t0, t1, 500)
+            summed = sum(np.interp(grid, a[:, 0], a[:, 1]) for a in total)
+            ratio = float(np.mean(summed)) / weight
+            loaded = np.mean(summed > 0.2 * weight)
+            if loaded > 0.9 and not MEAN_BW[0] <= ratio <= MEAN_BW[1]:
+                out.append(
+                    f"plates: summed vertical force averages {ratio:.2f} body weights while "
+                    f"loaded: wrong subject.mass ({mass} kg) or force units?"
+                )
+    return out
+
+
+def angle_warnings(q: np.ndarray, names: Sequence[str] = COORDINATES) -> list[str]:
+    """Warnings for estimated coordinates (T, 9) outside the anatomical ranges."""
+    out = []
+    for j, (lo, hi) in RANGES_DEG.items():
+        col = np.rad2deg(q[:, list(names).index(j)])
+        col = col[np.isfinite(col)]
+        bad = int(np.sum((col < lo) | (col > hi)))
+        if bad:
+            out.append(
+                f"{j}: {bad} frames outside {lo:g}..{hi:g} deg (range {col.min():.0f}.."
+                f"{col.max():.0f}): degrees given as radians, a sensor mounting or sign wrong?"
+            )
+    return out

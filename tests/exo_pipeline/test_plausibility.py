@@ -1,0 +1,59 @@
+"""Inputs that cannot be right are flagged with their likely cause (issue 19's table)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from exo_msgs_py import topics
+from exo_pipeline.bagio import open_writer, read_bag
+from exo_pipeline.config import load_config, parse_config, read_yaml_mapping
+from exo_pipeline.offline import process_bag
+
+ROOT = Path(__file__).resolve().parents[2]
+DEMO = ROOT / "bags" / "walk_5kmh"
+CONFIG = ROOT / "config" / "demo.yaml"
+
+
+def _scaled_plates(out: Path, factor: float) -> None:
+    with open_writer(out) as w:
+        for m in read_bag(DEMO):
+            if topics.forceplate_of_topic(m.topic):
+                f, t = m.msg.wrench.force, m.msg.wrench.torque
+                for v in (f, t):
+                    v.x, v.y, v.z = v.x * factor, v.y * factor, v.z * factor
+            w.write(m.topic, m.msgtype, m.stamp, m.msg, log_t=m.log_ns * 1e-9)
+
+
+def _warnings(res: object) -> list[str]:
+    return [n for n in res.notes if n.startswith("warning:")]  # type: ignore[attr-defined]
+
+
+def test_clean_demo_bag_has_no_warning() -> None:
+    assert _warnings(process_bag(DEMO, load_config(CONFIG), None)) == []
+
+
+def test_plate_forces_in_the_wrong_units_are_named(tmp_path: Path) -> None:
+    _scaled_plates(tmp_path / "kN", 1000.0)  # issue 19: knee 45,000 N m and no warning
+    notes = _warnings(process_bag(tmp_path / "kN", load_config(CONFIG), None))
+    assert len(notes) == 2  # one per plate
+    assert all("body weights" in n and "wrong units" in n for n in notes)
+
+
+def test_wrong_subject_mass_is_named() -> None:
+    raw = dict(read_yaml_mapping(CONFIG) or {})
+    raw["subject"] = {**raw["subject"], "mass": 130.0}  # the bag's subject weighs 65 kg
+    notes = _warnings(process_bag(DEMO, parse_config(raw), None))
+    assert any("averages 0.50 body weights" in n and "subject.mass" in n for n in notes)
+
+
+def test_angles_outside_anatomy_are_named() -> None:
+    import numpy as np
+
+    from exo_dynamics.model import COORDINATES
+    from exo_pipeline.plausibility import angle_warnings
+
+    q = np.zeros((10, len(COORDINATES)))
+    assert angle_warnings(q) == []
+    q[:, COORDINATES.index("knee_r")] = np.deg2rad(1000.0)  # degrees read as radians
+    (note,) = angle_warnings(q)
+    assert note.startswith("knee_r: 10 frames outside -20..160 deg")
