@@ -111,8 +111,16 @@ def unwrap_ros_parameters(raw: Mapping[str, Any]) -> Mapping[str, Any]:
 
 
 def parse_config(raw: Mapping[str, Any] | None, source: str = "<dict>") -> PipelineConfig:
-    """Validate a configuration mapping."""
+    """Validate a configuration mapping: against the schema
+    (:mod:`exo_pipeline.config_schema`) first, then into the settings objects.
+    """
+    from exo_pipeline import config_schema  # lazy: pydantic is not needed for `exo --help`
+
     raw = unwrap_ros_parameters(raw or {})
+    try:
+        raw = config_schema.validate(raw, source)
+    except config_schema.ConfigSchemaError as exc:
+        raise ConfigError(str(exc)) from None
     unknown = set(raw) - _TOP_KEYS
     if unknown:
         raise ConfigError(
@@ -183,9 +191,13 @@ def _check_sensor_sections(raw: Mapping[str, Any], kin_source: str) -> None:
 
 def read_yaml_mapping(path: str | Path) -> Mapping[str, Any] | None:
     """A YAML file's top-level mapping (None when empty); ConfigError says what is wrong."""
+    from exo_pipeline import config_schema
+
     path = Path(path)
     try:
-        raw = yaml.safe_load(path.read_text(encoding="utf-8"))
+        raw = config_schema.load_yaml(path)
+    except config_schema.ConfigSchemaError as exc:
+        raise ConfigError(str(exc)) from None
     except OSError as exc:
         raise ConfigError(f"cannot read config {path}: {exc.strerror}") from exc
     except yaml.YAMLError as exc:

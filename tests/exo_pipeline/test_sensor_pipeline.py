@@ -181,15 +181,15 @@ def test_sensor_config_errors():
     base = {"subject": {"mass": 65.0, "height": 1.78}}
     with pytest.raises(ConfigError, match=r"kinematics\.source"):
         parse_config({**base, "kinematics": {"source": "radar"}})
-    with pytest.raises(ConfigError, match="sensors: unknown keys"):
+    with pytest.raises(ConfigError, match=r"sensors\.imus: unknown key"):
         parse_config({**base, "sensors": {"imus": {}}})
-    with pytest.raises(ConfigError, match="unknown IMU segment"):
+    with pytest.raises(ConfigError, match=r"sensors\.imu\.head: unknown key"):
         parse_config({**base, "sensors": {"imu": {"head": {}}}})
     with pytest.raises(ConfigError, match="estimator"):
         parse_config({**base, "sensors": {"estimator": "magic"}})
     with pytest.raises(ConfigError, match="smoother"):
         parse_config({**base, "sensors": {"smoother": "rtss"}})
-    with pytest.raises(ConfigError, match="markers: unknown keys"):
+    with pytest.raises(ConfigError, match=r"markers\.hip_method: unknown key"):
         parse_config({**base, "markers": {"hip_method": "davis"}})
     cfg = parse_config({**base, "kinematics": {"source": "markers", "filter": "kalman"}})
     assert cfg.kinematics_source == "markers"

@@ -1,0 +1,229 @@
+"""The schema of the pipeline's YAML configuration (pydantic): every section, key, type and
+range in one place, unknown keys rejected everywhere, and a YAML loader that bounds a file's
+size and its aliases.
+
+Numbers may be written as YAML numbers or as strings that read as numbers (``5e-2``, which
+YAML 1.1 reads as a string, is 0.05 everywhere); non-finite numbers are refused everywhere.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+MAX_BYTES = 1_000_000
+"""A config file larger than this is refused (the commented examples are about 5 kB)."""
+MAX_ALIASES = 100
+"""A config file with more YAML aliases than this is refused (none of the examples has one;
+a few hundred bytes of nested aliases can otherwise stand for gigabytes)."""
+
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+LabCoordinate = Annotated[float, Field(ge=-1000.0, le=1000.0, allow_inf_nan=False)]
+Angle = Annotated[float, Field(ge=-10.0, le=10.0, allow_inf_nan=False)]
+Vec3 = tuple[LabCoordinate, LabCoordinate, LabCoordinate]
+Rpy = tuple[Angle, Angle, Angle]
+
+
+class ConfigSchemaError(ValueError):
+    """A config that does not fit the schema; one line per problem, ``key.path: what``."""
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class SegmentOverride(_Section):
+    """``subject.segments.<segment>``: overrides of the anthropometric table."""
+
+    length: Positive | None = None
+    mass: Positive | None = None
+    com: Annotated[float, Field(ge=0.0, le=1.5)] | None = None
+    inertia: NonNegative | None = None
+
+
+class Subject(_Section):
+    """``subject``: body mass (kg) and height (m) are required."""
+
+    mass: Positive  # kg; implausible values (units) are named by make_subject
+    height: Positive  # m
+    table: Literal["winter", "seed004"] = "winter"
+    segments: dict[Literal["hat", "thigh", "shank", "foot"], SegmentOverride] | None = None
+    urdf: str | None = None
+
+
+class Forceplate(_Section):
+    """``forceplates.<name>``: pose in ``world`` (m, rad) and how its load is applied."""
+
+    position: Vec3
+    rpy: Rpy = (0.0, 0.0, 0.0)
+    surface: Annotated[float, Field(ge=-1.0, le=1.0)] = 0.0
+    foot: Literal["auto", "foot_r", "foot_l", "seat"] = "auto"
+    threshold: NonNegative = 20.0
+
+
+class Kinematics(_Section):
+    """``kinematics``: source of the joint states and the joint-state filter."""
+
+    source: Literal["joint_states", "imu", "markers"] = "joint_states"
+    input: str | None = None
+    filter: Literal["kalman", "rts", "butterworth"] = "rts"
+    jerk_psd: Positive = 1.0e3
+    noise_std: Positive = 0.005
+    translation_scale: Positive = 1.0
+    cutoff_hz: Positive = 6.0
+    order: Annotated[int, Field(ge=2, le=12, multiple_of=2)] = 4
+
+
+class Grf(_Section):
+    """``grf``: plates or the estimated ground reaction."""
+
+    max_gap: Positive = 0.05
+    source: Literal["plates", "estimated"] = "plates"
+    split: Literal["ren", "ren_vertical", "vpp"] = "vpp"
+    heel_strike_delay: Annotated[float, Field(ge=0.0, le=0.1)] = 0.023
+    toe_off_lead: Annotated[float, Field(ge=0.0, le=0.1)] = 0.0
+    cop: Literal["moment", "rolling"] = "moment"
+    lowpass_hz: Annotated[float, Field(ge=0.0, le=100.0)] = 0.0
+    fore_aft: Literal["dynamics", "toward_com"] = "dynamics"
+
+
+class ImuMount(_Section):
+    """``sensors.imu.<segment>``: the sensor's origin (m) and axes (rpy, rad) in the segment."""
+
+    position: tuple[Finite, Finite, Finite] = (0.0, 0.0, 0.0)
+    rpy: Rpy = (0.0, 0.0, 0.0)
+
+
+class ChainEkf(_Section):
+    """``sensors.ekf``: the chain EKF's noise model (see ``exo_sensors.chain_ekf``)."""
+
+    jerk_psd: Positive = 1.0e4
+    translation_scale: Positive = 0.3
+    gyro_std: Positive = 0.02
+    accel_std: Positive = 0.2
+    up_std: Positive = 0.03
+    contact_std: Positive = 0.02
+    pelvis_x_std: NonNegative = 0.02
+    prior_std: Positive = 0.3
+    bias_std: NonNegative = 0.01
+    bias_psd: NonNegative = 1.0e-6
+    use_gyro: bool = True
+    use_orientation: bool = True
+
+
+class Complementary(_Section):
+    """``sensors.complementary``: the per-segment baseline."""
+
+    tau: Positive = 0.5
+    accel_cutoff_hz: Positive = 8.0
+    leak: Positive = 1.0
+
+
+Segment = Literal["pelvis", "thigh_r", "shank_r", "foot_r", "thigh_l", "shank_l", "foot_l"]
+
+
+class Sensors(_Section):
+    """``sensors``: IMU mountings and estimator."""
+
+    estimator: Literal["ekf", "complementary", "accel_only"] = "ekf"
+    imu: dict[Segment, ImuMount] | None = None
+    ekf: ChainEkf | None = None
+    complementary: Complementary | None = None
+    sync_tolerance: NonNegative = 1e-3
+    smoother: Literal["none", "rts"] = "none"
+
+
+class LegMarkers(_Section):
+    """``markers.right`` / ``markers.left``: role -> marker name."""
+
+    THI: str | None = None
+    KNE: str | None = None
+    TIB: str | None = None
+    ANK: str | None = None
+    HEE: str | None = None
+    TOE: str | None = None
+
+
+class Markers(_Section):
+    """``markers``: the Helen Hayes map."""
+
+    pelvis: tuple[str, str, str] | None = None
+    right: LegMarkers | None = None
+    left: LegMarkers | None = None
+    knee_width: Positive | None = None
+    ankle_width: Positive | None = None
+    max_gap: Positive | None = None
+
+
+class PipelineFile(_Section):
+    """The whole file."""
+
+    subject: Subject
+    forceplates: dict[str, Forceplate] | None = None
+    kinematics: Kinematics | None = None
+    grf: Grf | None = None
+    sensors: Sensors | None = None
+    markers: Markers | None = None
+
+
+def _where(loc: tuple[int | str, ...]) -> str:
+    return ".".join(str(p) for p in loc) or "(top level)"
+
+
+def _expected(err: Mapping[str, Any]) -> str:
+    kind, msg = err["type"], err["msg"]
+    if kind == "extra_forbidden":
+        return "unknown key"
+    if kind == "missing":
+        return "required key missing"
+    return msg[0].lower() + msg[1:]
+
+
+def validate(raw: Mapping[str, Any], source: str) -> dict[str, Any]:
+    """The config mapping checked against :class:`PipelineFile`, with the numbers it gave as
+    strings read as numbers (the sections as they were given, defaults not added).
+    """
+    try:
+        model = PipelineFile.model_validate(dict(raw))
+    except ValidationError as exc:
+        lines = []
+        for e in exc.errors():
+            loc = tuple(p for p in e["loc"] if p != "[key]")
+            what = _expected(e)
+            if len(loc) < len(e["loc"]):  # a mapping key outside its choices
+                what = f"unknown key ({what.replace('input should be', 'expected')})"
+            lines.append(f"{source}: {_where(loc)}: {what}")
+        raise ConfigSchemaError("\n".join(lines)) from None
+    return model.model_dump(exclude_unset=True, mode="python")
+
+
+class _BoundedLoader(yaml.SafeLoader):
+    """A safe loader that counts aliases."""
+
+    aliases = 0
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        if self.check_event(yaml.AliasEvent):
+            self.aliases += 1
+            if self.aliases > MAX_ALIASES:
+                raise ConfigSchemaError(f"more than {MAX_ALIASES} YAML aliases")
+        return super().compose_node(parent, index)
+
+
+def load_yaml(path: str | Path) -> Any:
+    """Read a YAML config file with a size limit and bounded aliases (safe types only)."""
+    path = Path(path)
+    size = path.stat().st_size
+    if size > MAX_BYTES:
+        raise ConfigSchemaError(f"{path}: {size} bytes, more than {MAX_BYTES} for a config")
+    text = path.read_text(encoding="utf-8")
+    try:
+        return yaml.load(text, Loader=_BoundedLoader)
+    except ConfigSchemaError as exc:
+        raise ConfigSchemaError(f"{path}: {exc}") from None
