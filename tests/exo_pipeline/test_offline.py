@@ -201,15 +201,15 @@ def test_missing_inputs_and_broken_files(tmp_path):
 
 
 def test_bad_config_gives_clear_errors():
-    with pytest.raises(ConfigError, match="subject.mass: required key missing"):
+    with pytest.raises(ConfigError, match=r"subject\.mass: required key missing"):
         parse_config({"subject": {"height": 1.8}})
     with pytest.raises(ConfigError, match="check the units"):
         parse_config({"subject": {"mass": 65, "height": 178}})
-    with pytest.raises(ConfigError, match="forceplates.a.position: required key missing"):
+    with pytest.raises(ConfigError, match=r"forceplates\.a\.position: required key missing"):
         parse_config({"subject": {"mass": 65, "height": 1.8}, "forceplates": {"a": {}}})
     with pytest.raises(ConfigError, match="plates: unknown key"):
         parse_config({"subject": {"mass": 65, "height": 1.8}, "plates": {}})
-    with pytest.raises(ConfigError, match="kinematics.filter: input should be 'kalman'"):
+    with pytest.raises(ConfigError, match=r"kinematics\.filter: input should be 'kalman'"):
         parse_config({"subject": {"mass": 65, "height": 1.8}, "kinematics": {"filter": "x"}})
     ros = {"exo": {"ros__parameters": {"subject": {"mass": 70.0, "height": 1.7}}}}
     assert parse_config(ros).subject.mass == 70.0
