@@ -37,15 +37,22 @@ from exo_pipeline.sizing_report import (
 TRUTH_ESTIMATE = "/truth/joint_state_estimate"
 
 
-def _joint_series(bag: Path, topic: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _joint_series(bag: Path, topic: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """(stamps, torques, speeds, frames dropped): frames whose stamp was never set (0 s in a
+    stream of clock times, as a live recording's first frame) are dropped.
+    """
     t, tau, qd = [], [], []
     for m in read_bag(bag, [topic]):
         names = list(m.msg.name)
         idx = [names.index(j) for j in JOINTS]
-        t.append(m.stamp)
+        t.append(m.msg.header.stamp.sec + m.msg.header.stamp.nanosec * 1e-9)
         tau.append(np.asarray(m.msg.effort, dtype=float)[idx])
         qd.append(np.asarray(m.msg.velocity, dtype=float)[idx])
-    return np.array(t), np.array(tau).reshape(-1, len(JOINTS)), np.array(qd).reshape(-1, 6)
+    ta = np.array(t)
+    unset = (ta == 0.0) & (np.median(ta) > 1.0e6) if ta.size else np.zeros(0, bool)
+    keep = ~unset
+    tau_a = np.array(tau).reshape(-1, len(JOINTS))[keep]
+    return ta[keep], tau_a, np.array(qd).reshape(-1, len(JOINTS))[keep], int(unset.sum())
 
 
 def _accelerations(bag: Path, topic: str, t: np.ndarray, qd: np.ndarray
@@ -64,15 +71,24 @@ def _accelerations(bag: Path, topic: str, t: np.ndarray, qd: np.ndarray
 
 def _bag_events(bag: Path, threshold: float, tops: dict[str, Any]
                 ) -> tuple[dict[str, np.ndarray] | None, str]:
-    """Heel strikes from /exo/gait_events, else from plates named right/left in the bag."""
+    """Heel strikes from /exo/gait_events (one detector: the plates' when they gave any,
+    else the one with the most), else from plates named right/left in the bag.
+    """
     if topics.GAIT_EVENTS in tops:
-        ev: dict[str, list[float]] = {"right": [], "left": []}
+        by_source: dict[str, dict[str, list[float]]] = {}
         for m in read_bag(bag, [topics.GAIT_EVENTS]):
-            if m.msg.event == "heel_strike" and m.msg.leg in ev:
+            if m.msg.event == "heel_strike" and m.msg.leg in ("right", "left"):
                 s = m.msg.event_time
-                ev[m.msg.leg].append(s.sec + s.nanosec * 1e-9)
-        if any(ev.values()):
-            return {k: np.array(v) for k, v in ev.items()}, f"heel strikes: {topics.GAIT_EVENTS}"
+                legs = by_source.setdefault(m.msg.source, {"right": [], "left": []})
+                legs[m.msg.leg].append(s.sec + s.nanosec * 1e-9)
+        if by_source:
+            source = "forceplate" if "forceplate" in by_source else max(
+                by_source, key=lambda k: sum(map(len, by_source[k].values()))
+            )
+            others = sorted(set(by_source) - {source})
+            also = f"; {', '.join(others)} heel strikes not used" if others else ""
+            ev = {k: np.unique(v) for k, v in by_source[source].items()}
+            return ev, f"heel strikes: {topics.GAIT_EVENTS}, source {source}{also}"
     plates = {leg: topics.forceplate_wrench(leg) for leg in ("right", "left")}
     if all(p in tops for p in plates.values()):
         fz = {}
@@ -95,14 +111,17 @@ def size_bag(bag: str | Path, config: str | Path, settings: SizingSettings,
     if truth or topic in tops:
         if topic not in tops:
             raise ValueError(f"{bag} has no {topic}")
-        t, tau, qd = _joint_series(bag, topic)
+        t, tau, qd, unset = _joint_series(bag, topic)
         acc_topic = TRUTH_ESTIMATE if truth else topics.JOINT_STATE_ESTIMATE
         qdd, acc_note = _accelerations(bag, acc_topic, t, qd)
         events, how = _bag_events(bag, settings.strike_threshold, tops)
         res = size_actuators(t, tau, qd, qdd, JOINTS, settings, events)
         if how:
             res = replace(res, segmentation=f"{res.segmentation} ({how})")
-        return res, [f"torques from {topic} of {bag.name}", acc_note]
+        notes = [f"torques from {topic} of {bag.name}", acc_note]
+        if unset:
+            notes.append(f"{unset} frames with an unset stamp (0 s) left out")
+        return res, notes
     cfg = load_config(config)
     out = process_bag(bag, cfg, show_progress=not quiet)
     return sizing_from_result(out, settings), [

@@ -95,6 +95,9 @@ def test_process_writes_sizing_per_cycle_and_size_reads_the_output(walk, tmp_pat
     from_out, notes = size_bag(out, cfg_path, settings)
     from_in, _ = size_bag(bag, cfg_path, settings)
     assert "accelerations from /exo/joint_state_estimate" in notes
+    # issue 19: the output bag's heel strikes come from two detectors; each cycle once
+    assert from_out.cycles == from_in.cycles == 4
+    assert "source forceplate; kinematics heel strikes not used" in from_out.segmentation
     for a, b in zip(from_out.joints, from_in.joints, strict=True):
         assert a.whole.peak_torque == pytest.approx(b.whole.peak_torque, rel=1e-9)
         assert a.whole.rms_torque == pytest.approx(b.whole.rms_torque, rel=1e-6)
@@ -124,3 +127,31 @@ def test_size_errors_are_reported(walk, tmp_path, capsys):
     bad.write_text("motors: []\n")
     assert main(["size", str(bag), "--config", str(cfg), "--actuators", str(bad)]) == 2
     assert "motors" in capsys.readouterr().err
+
+
+def test_size_leaves_out_frames_whose_stamp_was_never_set(walk, tmp_path):
+    """A live recording's first torque frame may carry stamp 0 in a stream of clock times
+    (issue 19: work per cycle 0.0); that frame is left out and said so.
+    """
+    from exo_pipeline.bagio import open_writer
+
+    bag, cfg_path = walk
+    out = tmp_path / "out"
+    process_bag(bag, parse_config(yaml.safe_load(cfg_path.read_text())), out,
+                show_progress=False)
+    shifted = tmp_path / "live"
+    offset = 1.7e9
+    with open_writer(shifted) as w:
+        first = True
+        for m in read_bag(out):
+            t = m.stamp + offset
+            if m.topic == topics.JOINT_TORQUES and first:
+                t, first = 0.0, False
+            w.write(m.topic, m.msgtype, t, m.msg)
+    settings = load_actuators(DEFAULT_ACTUATORS)
+    res, notes = size_bag(shifted, cfg_path, settings)
+    ref, _ = size_bag(out, cfg_path, settings)
+    assert "1 frames with an unset stamp (0 s) left out" in notes
+    assert res.cycles == ref.cycles
+    for a, b in zip(res.joints, ref.joints, strict=True):
+        assert a.whole.peak_torque == pytest.approx(b.whole.peak_torque, rel=1e-6)
