@@ -256,3 +256,19 @@ def test_process_bag_writes_gait_topics(tmp_path: object) -> None:
     assert ph.activity == "walking"
     assert min(ph.cycle_fraction) >= 0.0
     assert max(ph.cycle_fraction) < 1.0
+
+
+def test_plate_events_interpolate_between_samples():
+    """Oracle: a force that ramps linearly crosses a threshold at a time known in closed form,
+    between samples; linear interpolation of the samples finds it exactly (the sample time
+    would be up to one 1-ms sample late or early).
+    """
+    rate, t_on, t_off, slope = 1000.0, 0.10037, 0.80061, 2000.0  # N/s, crossings off-sample
+    t = np.arange(0.0, 1.0, 1.0 / rate)
+    fz = np.clip(np.minimum(slope * (t - t_on + 0.01), slope * (t_off + 0.005 - t)), 0.0, None)
+    det = ge.PlateContactDetector("right", on=20.0, off=10.0)
+    events = [e for ti, fi in zip(t, fz, strict=True) for e in det.step(float(ti), float(fi))]
+    hs = [e.time for e in events if e.event == ge.HEEL_STRIKE]
+    to = [e.time for e in events if e.event == ge.TOE_OFF]
+    assert hs == pytest.approx([t_on - 0.01 + 20.0 / slope], abs=1e-9)
+    assert to == pytest.approx([t_off + 0.005 - 10.0 / slope], abs=1e-9)
