@@ -125,7 +125,7 @@ def run(m: Mutant, tests: tuple[str, ...] | None) -> tuple[str, float]:
         took = time.perf_counter() - start
     if done.returncode == 0:
         return "SURVIVED", took
-    failed = re.findall(r"^FAILED (\S+)", done.stdout, flags=re.M)
+    failed = re.findall(r"^(?:FAILED|ERROR) (\S+)", done.stdout, flags=re.M)
     return (failed[0] if failed else f"error (exit {done.returncode})"), took
 
 

@@ -233,3 +233,4 @@ def test_calibration_undoes_a_mounting_change(bags: dict[str, Path], deg: float)
     print(f"mounting turned {deg} deg: angle RMSE {rms[0]:.2f} deg uncalibrated, "
           f"{rms[1]:.2f} deg recalibrated")
     assert rms[1] <= 0.5 < rms[0]
+
