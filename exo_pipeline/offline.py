@@ -323,14 +323,8 @@ def summary(res: Result, mass: float) -> str:
             f"{j:<12}{col.max():>10.1f}{col.min():>10.1f}{np.abs(col).max() / mass:>15.3f}"
         )
     lines += ["", "torques in N m (flexion / dorsiflexion positive)", ""]
-    lines.append(f"{'input topic':<34}{'received':>10}{'used':>8}{'rejected':>10}  reasons")
     st = res.stats
-    for topic in st.topics():
-        reasons = ", ".join(f"{r}: {n}" for r, n in st.rejected[topic].items())
-        lines.append(
-            f"{topic:<34}{st.received[topic]:>10}{st.used[topic]:>8}"
-            f"{st.n_rejected(topic):>10}  {reasons}"
-        )
+    lines += st.table()
     for note, n in st.notes.items():
         lines.append(f"note: {note} ({n}x)")
     for plate, n in res.missing_plate.items():

@@ -8,7 +8,7 @@ from __future__ import annotations
 import math
 from bisect import bisect_left
 from collections import Counter, defaultdict
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -48,6 +48,31 @@ class InputStats:
     def topics(self) -> list[str]:
         """Every topic seen."""
         return sorted(set(self.received) | set(self.rejected))
+
+    def table(self) -> list[str]:
+        """Lines of a received / used / rejected table, one row per topic, reasons last."""
+        lines = [f"{'input topic':<34}{'received':>10}{'used':>8}{'rejected':>10}  reasons"]
+        for topic in self.topics():
+            reasons = ", ".join(f"{r}: {n}" for r, n in self.rejected[topic].items())
+            lines.append(
+                f"{topic:<34}{self.received[topic]:>10}{self.used[topic]:>8}"
+                f"{self.n_rejected(topic):>10}  {reasons}"
+            )
+        return lines
+
+    def rejected_since(self, before: Mapping[str, Mapping[str, int]]) -> dict[str, Counter[str]]:
+        """Rejections per topic and reason added since the snapshot ``before``."""
+        out: dict[str, Counter[str]] = {}
+        for topic, reasons in self.rejected.items():
+            new = Counter({r: n - before.get(topic, {}).get(r, 0) for r, n in reasons.items()})
+            new = +new  # drop the zero counts
+            if new:
+                out[topic] = new
+        return out
+
+    def snapshot(self) -> dict[str, dict[str, int]]:
+        """The rejections so far, for :meth:`rejected_since`."""
+        return {t: dict(r) for t, r in self.rejected.items()}
 
 
 @dataclass

@@ -122,6 +122,7 @@ class ExoNode(Node):
             self.param("output_qos_depth", 100, "keep-last depth of reliable outputs")
         )
         self.stats = InputStats()
+        self._warned = self.stats.snapshot()
         self.monitor = InputMonitor(self.stats, expected_inputs)
         period = self.param("diagnostics_period", 1.0, "seconds between /diagnostics reports")
         self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
@@ -191,8 +192,31 @@ class ExoNode(Node):
         """(level, message, key/values) about the node's own state (filter health ...)."""
         return 0, "ok", []
 
+    def warn_rejections(self) -> list[str]:
+        """Log (and return) one warning line per topic with samples rejected or lost since
+        the last call, so a stall or bad input shows on the console, not only in
+        ``/diagnostics``.
+        """
+        new = self.stats.rejected_since(self._warned)
+        self._warned = self.stats.snapshot()
+        lines = [
+            f"{topic}: {sum(r.values())} samples rejected ("
+            + ", ".join(f"{k}: {n}" for k, n in r.items()) + ")"
+            for topic, r in sorted(new.items())
+        ]
+        for line in lines:
+            self.get_logger().warning(line)
+        return lines
+
+    def summary(self) -> str:
+        """The node's input table (received, used, rejected by reason), for shutdown."""
+        return "\n".join([f"{self.get_name()}:", *self.stats.table()])
+
     def publish_diagnostics(self) -> DiagnosticArray:
-        """Publish (and return) this node's inputs and health statuses."""
+        """Publish (and return) this node's inputs and health statuses; warn on the console
+        about new rejections.
+        """
+        self.warn_rejections()
         level, message, values = self.monitor.report(time.monotonic())
         h_level, h_message, h_values = self.health()
         if gc_pauses.PROCESS.installed:

@@ -196,6 +196,9 @@ def run(
                 signal.signal(sig, h)
     finally:
         if suite is not None:
+            for node in suite.nodes:
+                if node.stats.received:
+                    print(node.summary(), flush=True)
             suite.close()
         if context.ok():
             rclpy.shutdown(context=context)

@@ -222,6 +222,14 @@ def test_inverse_dynamics_waits_for_plates_and_counts_bad_input(
     assert node.step.missing_plate == {"right": 1, "left": 1}  # t = 1.2: beyond the samples
     health = {kv.key: kv.value for kv in node.publish_diagnostics().status[1].values}
     assert health["torques published"] == "2"
+    # issue 19: the console says so too (the warnings the diagnostics call just logged are
+    # the ones since the last call: none new now), and the shutdown summary lists them.
+    assert node.warn_rejections() == []
+    node.stats.reject(topics.forceplate_wrench("right"), "duplicate stamp")
+    assert node.warn_rejections() == [
+        f"{topics.forceplate_wrench('right')}: 1 samples rejected (duplicate stamp: 1)"
+    ]
+    assert "non-finite wrench: 1" in node.summary()
     node._latency_log.flush()  # one (publish time, input stamp) pair per torque, ns
     rec = np.fromfile(log, dtype="<i8").reshape(-1, 2)
     assert rec[:, 1].tolist() == [1_000_000_000, 1_200_000_000]

@@ -32,7 +32,7 @@ def _start(cfg: Path, node: str) -> subprocess.Popen:
     cmd = [sys.executable, "-m", "exo_pipeline.cli", "run", "--config", str(cfg),
            "--nodes", node, "--hop", "dds"]  # fmt: skip
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    return subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL)
+    return subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, text=True)
 
 
 def test_torques_over_two_processes(rclpy_context, tmp_path):
@@ -76,8 +76,12 @@ def test_torques_over_two_processes(rclpy_context, tmp_path):
         driver.destroy_node()
         for p in procs:
             p.terminate()
-        for p in procs:
-            assert p.wait(10) == 0
+        outs = [p.communicate(timeout=10)[0] for p in procs]
+        assert [p.returncode for p in procs] == [0, 0]
+    # issue 19: each process prints its input table at shutdown
+    assert "/joint_states/measured" in outs[0]
+    assert "/forceplate/right/wrench" in outs[1]
+    assert "received" in outs[1]
     offline = process_trial(load_trial(BAG, cfg), cfg)
     t_off = np.array([e.t for e in offline.estimates])[:FRAMES]
     assert np.array_equal([stamp_seconds(m.header.stamp) for m in got[:FRAMES]], t_off)
