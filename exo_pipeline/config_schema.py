@@ -1,6 +1,7 @@
 """The schema of the pipeline's YAML configuration (pydantic): every section, key, type and
 range in one place, unknown keys rejected everywhere, and a YAML loader that bounds a file's
-size and its aliases.
+size and its aliases. Defaults are not repeated here: a key left out (or null) takes the
+default of the settings object it configures.
 
 Numbers may be written as YAML numbers or as strings that read as numbers (``5e-2``, which
 YAML 1.1 reads as a string, is 0.05 everywhere); non-finite numbers are refused everywhere.
@@ -52,7 +53,7 @@ class Subject(_Section):
 
     mass: Positive  # kg; implausible values (units) are named by make_subject
     height: Positive  # m
-    table: Literal["winter", "seed004"] = "winter"
+    table: Literal["winter", "seed004"] | None = None
     segments: dict[Literal["hat", "thigh", "shank", "foot"], SegmentOverride] | None = None
     urdf: str | None = None
 
@@ -61,68 +62,68 @@ class Forceplate(_Section):
     """``forceplates.<name>``: pose in ``world`` (m, rad) and how its load is applied."""
 
     position: Vec3
-    rpy: Rpy = (0.0, 0.0, 0.0)
-    surface: Annotated[float, Field(ge=-1.0, le=1.0)] = 0.0
-    foot: Literal["auto", "foot_r", "foot_l", "seat"] = "auto"
-    threshold: NonNegative = 20.0
+    rpy: Rpy | None = None
+    surface: Annotated[float, Field(ge=-1.0, le=1.0)] | None = None
+    foot: Literal["auto", "foot_r", "foot_l", "seat"] | None = None
+    threshold: NonNegative | None = None
 
 
 class Kinematics(_Section):
     """``kinematics``: source of the joint states and the joint-state filter."""
 
-    source: Literal["joint_states", "imu", "markers"] = "joint_states"
+    source: Literal["joint_states", "imu", "markers"] | None = None
     input: str | None = None
-    filter: Literal["kalman", "rts", "butterworth"] = "rts"
-    jerk_psd: Positive = 1.0e3
-    noise_std: Positive = 0.005
-    translation_scale: Positive = 1.0
-    cutoff_hz: Positive = 6.0
-    order: Annotated[int, Field(ge=2, le=12, multiple_of=2)] = 4
+    filter: Literal["kalman", "rts", "butterworth"] | None = None
+    jerk_psd: Positive | None = None
+    noise_std: Positive | None = None
+    translation_scale: Positive | None = None
+    cutoff_hz: Positive | None = None
+    order: Annotated[int, Field(ge=2, le=12, multiple_of=2)] | None = None
 
 
 class Grf(_Section):
     """``grf``: plates or the estimated ground reaction."""
 
-    max_gap: Positive = 0.05
-    source: Literal["plates", "estimated"] = "plates"
-    split: Literal["ren", "ren_vertical", "vpp"] = "vpp"
-    heel_strike_delay: Annotated[float, Field(ge=0.0, le=0.1)] = 0.023
-    toe_off_lead: Annotated[float, Field(ge=0.0, le=0.1)] = 0.0
-    cop: Literal["moment", "rolling"] = "moment"
-    lowpass_hz: Annotated[float, Field(ge=0.0, le=100.0)] = 0.0
-    fore_aft: Literal["dynamics", "toward_com"] = "dynamics"
+    max_gap: Positive | None = None
+    source: Literal["plates", "estimated"] | None = None
+    split: Literal["ren", "ren_vertical", "vpp"] | None = None
+    heel_strike_delay: Annotated[float, Field(ge=0.0, le=0.1)] | None = None
+    toe_off_lead: Annotated[float, Field(ge=0.0, le=0.1)] | None = None
+    cop: Literal["moment", "rolling"] | None = None
+    lowpass_hz: Annotated[float, Field(ge=0.0, le=100.0)] | None = None
+    fore_aft: Literal["dynamics", "toward_com"] | None = None
 
 
 class ImuMount(_Section):
     """``sensors.imu.<segment>``: the sensor's origin (m) and axes (rpy, rad) in the segment."""
 
-    position: tuple[Finite, Finite, Finite] = (0.0, 0.0, 0.0)
-    rpy: Rpy = (0.0, 0.0, 0.0)
+    position: tuple[Finite, Finite, Finite] | None = None
+    rpy: Rpy | None = None
 
 
 class ChainEkf(_Section):
     """``sensors.ekf``: the chain EKF's noise model (see ``exo_sensors.chain_ekf``)."""
 
-    jerk_psd: Positive = 1.0e4
-    translation_scale: Positive = 0.3
-    gyro_std: Positive = 0.02
-    accel_std: Positive = 0.2
-    up_std: Positive = 0.03
-    contact_std: Positive = 0.02
-    pelvis_x_std: NonNegative = 0.02
-    prior_std: Positive = 0.3
-    bias_std: NonNegative = 0.01
-    bias_psd: NonNegative = 1.0e-6
-    use_gyro: bool = True
-    use_orientation: bool = True
+    jerk_psd: Positive | None = None
+    translation_scale: Positive | None = None
+    gyro_std: Positive | None = None
+    accel_std: Positive | None = None
+    up_std: Positive | None = None
+    contact_std: Positive | None = None
+    pelvis_x_std: NonNegative | None = None
+    prior_std: Positive | None = None
+    bias_std: NonNegative | None = None
+    bias_psd: NonNegative | None = None
+    use_gyro: bool | None = None
+    use_orientation: bool | None = None
 
 
 class Complementary(_Section):
     """``sensors.complementary``: the per-segment baseline."""
 
-    tau: Positive = 0.5
-    accel_cutoff_hz: Positive = 8.0
-    leak: Positive = 1.0
+    tau: Positive | None = None
+    accel_cutoff_hz: Positive | None = None
+    leak: Positive | None = None
 
 
 Segment = Literal["pelvis", "thigh_r", "shank_r", "foot_r", "thigh_l", "shank_l", "foot_l"]
@@ -131,12 +132,12 @@ Segment = Literal["pelvis", "thigh_r", "shank_r", "foot_r", "thigh_l", "shank_l"
 class Sensors(_Section):
     """``sensors``: IMU mountings and estimator."""
 
-    estimator: Literal["ekf", "complementary", "accel_only"] = "ekf"
+    estimator: Literal["ekf", "complementary", "accel_only"] | None = None
     imu: dict[Segment, ImuMount] | None = None
     ekf: ChainEkf | None = None
     complementary: Complementary | None = None
-    sync_tolerance: NonNegative = 1e-3
-    smoother: Literal["none", "rts"] = "none"
+    sync_tolerance: NonNegative | None = None
+    smoother: Literal["none", "rts"] | None = None
 
 
 class LegMarkers(_Section):
@@ -200,7 +201,7 @@ def validate(raw: Mapping[str, Any], source: str) -> dict[str, Any]:
                 what = f"unknown key ({what.replace('input should be', 'expected')})"
             lines.append(f"{source}: {_where(loc)}: {what}")
         raise ConfigSchemaError("\n".join(lines)) from None
-    return model.model_dump(exclude_unset=True, mode="python")
+    return model.model_dump(exclude_unset=True, exclude_none=True, mode="python")
 
 
 class _BoundedLoader(yaml.SafeLoader):
