@@ -128,8 +128,9 @@ def test_torques_closer_to_plate_based_than_before(reports: dict, sub: str) -> N
     assert mean_new < mean_old
 
 
-@pytest.mark.xfail(strict=True, reason="issue 18 open: the published std covers 50-71 % of "
-                   "the real hip/knee errors within 1 std, not 68 % (docs/wearable_real_data.md)")
+@pytest.mark.xfail(strict=True, reason="issue 18 open: the published std covers 53-67 % of "
+                   "the hip/knee errors within 1 std on subjects 01 and 08, not 68 % "
+                   "(docs/wearable_real_data.md)")
 @pytest.mark.parametrize("sub", sorted(SUBJECTS))
 def test_published_torque_std_is_of_the_right_size(reports: dict, sub: str) -> None:
     """The std must cover most real errors without being vacuous: within 1 std for at least
