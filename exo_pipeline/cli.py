@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from exo_batch import cli as batch_cli
 from exo_dynamics.model import COORDINATES, JOINTS
 from exo_msgs_py import topics
 from exo_pipeline import cli_args, import_cmd, live_cmd, seeds_cmd, size_cmd
@@ -178,6 +179,7 @@ def build_parser() -> argparse.ArgumentParser:
     seeds_cmd.add_parser(sub)
     add_bag_parser(sub)
     import_cmd.add_parsers(sub)
+    batch_cli.add_parser(sub)
     return p
 
 

@@ -207,10 +207,20 @@ def read_yaml_mapping(path: str | Path) -> Mapping[str, Any] | None:
     return raw
 
 
-def load_config(path: str | Path) -> PipelineConfig:
-    """Read and validate a YAML configuration file."""
+def load_config(path: str | Path, subject: Mapping[str, Any] | None = None) -> PipelineConfig:
+    """Read and validate a YAML configuration file; ``subject`` overrides keys of its
+    subject section (mass, height, table, segments), as ``exo batch`` manifests do.
+    """
     path = Path(path)
-    cfg = parse_config(read_yaml_mapping(path), str(path))
+    raw = read_yaml_mapping(path)
+    source = str(path)
+    if subject:
+        raw = dict(unwrap_ros_parameters(raw or {}))
+        if not isinstance(raw.get("subject") or {}, Mapping):
+            raise ConfigError(f"{path}: 'subject' must be a mapping")
+        raw["subject"] = {**(raw.get("subject") or {}), **subject}
+        source = f"{path} (subject overrides {dict(subject)})"
+    cfg = parse_config(raw, source)
     if cfg.urdf and not cfg.urdf.is_absolute():
         cfg = replace(cfg, urdf=path.parent / cfg.urdf)
     return cfg

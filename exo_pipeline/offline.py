@@ -69,6 +69,7 @@ class Result:
     read_seconds: float = 0.0  # reading and validating the bag (process_bag)
     gait: object | None = None  # exo_pipeline.gait_outputs.GaitOutputs (process_bag)
     wearable: object | None = None  # exo_pipeline.wearable_torques (grf.source: estimated)
+    sizing: object | None = None  # the final SizingResult written to the output bag
     ignored_topics: dict[str, int] = field(default_factory=dict)  # read, not an input here
 
     @property
@@ -296,7 +297,7 @@ def process_bag(
             with open_writer(out) as w:
                 write_outputs(w, res)
                 wearable_torques.write_uncertainty(w, res)
-                write_result_sizing(w, res)
+                res.sizing = write_result_sizing(w, res)
                 write_gait(w, res.gait)
         except BagError:
             raise
