@@ -8,11 +8,13 @@ client and the workers must see the same paths (bags, configs and ``out``).
 
 from __future__ import annotations
 
+import fcntl
 import os
 import shutil
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
@@ -23,6 +25,7 @@ from exo_batch.manifest import TrialSpec, fingerprint
 from exo_batch.trial_job import read_result, record_failure, run_trial
 
 LOOPBACK = "127.0.0.1"
+LOCK = ".exo-batch.lock"
 
 
 class BatchError(RuntimeError):
@@ -167,6 +170,25 @@ def run_batch(specs: Sequence[TrialSpec], out: str | Path, *, workers: int | Non
     start = time.perf_counter()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    with _exclusive(out):
+        return _run_locked(specs, out, workers, scheduler, write_bag, mode, dashboard,
+                           retries, start)
+
+
+@contextmanager
+def _exclusive(out: Path) -> Iterator[None]:
+    """One batch at a time per output folder (the lock goes with the process)."""
+    with (out / LOCK).open("a") as f:
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise BatchError(f"another exo batch is writing to {out}") from None
+        yield
+
+
+def _run_locked(specs: Sequence[TrialSpec], out: Path, workers: int | None,
+                scheduler: str | None, write_bag: bool, mode: str, dashboard: int | None,
+                retries: int, start: float) -> BatchReport:
     clean_stale(out)
     todo, fresh = plan(specs, out, write_bag)
     report = BatchReport(skipped=[s.id for s, _ in fresh])

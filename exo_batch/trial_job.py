@@ -90,6 +90,12 @@ def run_trial(spec: TrialSpec, out: str, fp: str, write_bag: bool = True) -> dic
     return result
 
 
+def _rss_mb() -> float:
+    import psutil  # a dependency of distributed
+
+    return psutil.Process().memory_info().rss / 2**20
+
+
 def _one_line(exc: BaseException) -> str:
     text = " ".join(str(exc).split()) or type(exc).__name__
     return f"{type(exc).__name__}: {text}"
@@ -130,6 +136,8 @@ def _process(spec: TrialSpec, out: Path, fp: str, write_bag: bool, start: float
             "spec": asdict(spec),
             "seconds": time.perf_counter() - start,
             "worker_pid": os.getpid(),
+            "worker_rss_mb": _rss_mb(),
+            "finished_unix": time.time(),
             "rows": leg_rows(res, mass, sizing),
             "curves": leg_curves(res, mass),
             "notes": list(res.notes),
