@@ -74,7 +74,7 @@ def add_timers(nodes: list[Any]) -> collections.Counter[str]:
 
     js, idn = nodes[:2]
     js.on_measured = timed("joint-state callback (all)", js.on_measured)
-    js.bank.step = timed("  Kalman bank step", js.bank.step)
+    js.joint_step.step = timed("  joint-state step (Kalman)", js.joint_step.step)
     idn.on_wrench_raw = timed("plate callbacks (all)", idn.on_wrench_raw)
     idn.step = timed("  inverse-dynamics step", idn.step)
     idn._torques_cdr.encode = timed("  torque serialization", idn._torques_cdr.encode)

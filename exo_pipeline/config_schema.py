@@ -79,6 +79,7 @@ class Kinematics(_Section):
     translation_scale: Positive | None = None
     cutoff_hz: Positive | None = None
     order: Annotated[int, Field(ge=2, le=12, multiple_of=2)] | None = None
+    max_gap: Positive | None = None
 
 
 class Grf(_Section):

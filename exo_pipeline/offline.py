@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import sys
 import time
 from collections.abc import Callable
@@ -25,10 +26,10 @@ from exo_pipeline.sizing_report import write_result_sizing
 from exo_pipeline.steps import (
     InputStats,
     JointInput,
+    JointStateStep,
     PlateBuffer,
     StampGuard,
     TorqueStep,
-    new_estimator,
 )
 from exo_sensors.joint_filter import Estimate, butterworth_states
 
@@ -53,6 +54,7 @@ class Trial:
     stats: InputStats
     ignored_topics: dict[str, int] = field(default_factory=dict)
     sensors: ImuTrial | None = None  # IMU input (kinematics.source: imu)
+    restarts: dict[int, str] = field(default_factory=dict)  # frame -> clock jump before it
 
 
 @dataclass
@@ -88,6 +90,7 @@ def load_trial(bag: str | Path, cfg: PipelineConfig) -> Trial:
     }
     t_list: list[float] = []
     z_list: list[np.ndarray] = []
+    restarts: dict[int, str] = {}
     upstream: list[Estimate] | None = [] if cfg.kinematics_topic else None
     guard = StampGuard()
     ignored: dict[str, int] = {}
@@ -98,6 +101,8 @@ def load_trial(bag: str | Path, cfg: PipelineConfig) -> Trial:
         if sensors is None and m.topic == topics.JOINT_STATES_MEASURED and m.msgtype == JOINT_STATE:
             z = joints.parse(m.stamp, list(m.msg.name), list(m.msg.position))
             if z is not None:
+                if joints.guard.resumed:
+                    restarts[len(t_list)] = joints.guard.resumed
                 t_list.append(m.stamp)
                 z_list.append(z)
         elif upstream is not None and m.topic == cfg.kinematics_topic:
@@ -119,10 +124,11 @@ def load_trial(bag: str | Path, cfg: PipelineConfig) -> Trial:
             ignored[m.topic] = ignored.get(m.topic, 0) + 1
     if sensors is not None:
         t_s, z_s, imu_trial = sensors.finish(cfg.biped())
-        return Trial(t_s, z_s, upstream, plates, stats, ignored, imu_trial)
+        jumps = sensors.markers.restarts if sensors.markers is not None else {}
+        return Trial(t_s, z_s, upstream, plates, stats, ignored, imu_trial, restarts=jumps)
     t = np.array(t_list)
     z = np.array(z_list).reshape(-1, len(COORDINATES))
-    return Trial(t, z, upstream, plates, stats, ignored)
+    return Trial(t, z, upstream, plates, stats, ignored, restarts=restarts)
 
 
 def _upstream_estimate(
@@ -162,22 +168,37 @@ def estimate_states(
         z[:, COORDINATES.index(c)] = 0.0
         notes.append(f"{c} never measured: held at 0 (base motion then ignored)")
     method = cfg.filter.method
-    bank = new_estimator(cfg.filter, keep_history=method == "rts")
+    step = JointStateStep(cfg.filter, keep_history=method == "rts")
     iterator = progress(range(len(trial.t))) if progress else range(len(trial.t))
-    ests = [bank.step(float(trial.t[k]), z[k]) for k in iterator]
+    ests = [step.step(float(trial.t[k]), z[k], trial.restarts.get(k)) for k in iterator]
+    bounds = [seg.index for seg in step.segments] + [len(ests)]
     if method == "rts" and ests:
-        xs, vs = bank.smooth()
-        ests = [
-            Estimate(
-                e.t, xs[k, :, 0], xs[k, :, 1], xs[k, :, 2], vs[k, :, 0], vs[k, :, 1], vs[k, :, 2]
-            )
-            for k, e in enumerate(ests)
-        ]
+        smoothed = []
+        for bank, a, b in zip(step.banks, bounds[:-1], bounds[1:], strict=True):
+            xs, vs = bank.smooth()
+            smoothed += [
+                Estimate(ests[a + k].t, xs[k, :, 0], xs[k, :, 1], xs[k, :, 2], vs[k, :, 0],
+                         vs[k, :, 1], vs[k, :, 2])
+                for k in range(b - a)
+            ]
+        ests = smoothed
     elif method == "butterworth" and len(ests) > 5:
-        q, qd, qdd = butterworth_states(trial.t, z, cfg.filter.cutoff_hz, cfg.filter.order)
         nan = np.full(len(COORDINATES), np.nan)
-        ests = [Estimate(e.t, q[k], qd[k], qdd[k], nan, nan, nan) for k, e in enumerate(ests)]
+        out = []
+        for a, b in itertools.pairwise(bounds):
+            if b - a <= 5:  # too short to filter: the Kalman estimates stay
+                out += ests[a:b]
+                continue
+            q, qd, qdd = butterworth_states(trial.t[a:b], z[a:b], cfg.filter.cutoff_hz,
+                                            cfg.filter.order)
+            out += [Estimate(e.t, q[k], qd[k], qdd[k], nan, nan, nan)
+                    for k, e in enumerate(ests[a:b])]
+        ests = out
         notes.append("Butterworth: variances not estimated (NaN)")
+    lines = step.summary()
+    if method != "kalman":  # the smoothers have no start-up transient of the causal filter
+        lines = [line for line in lines if "settled" not in line]
+    notes += lines
     return ests, notes
 
 

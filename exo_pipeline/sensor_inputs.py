@@ -183,6 +183,7 @@ class MarkerCollector:
     guard: StampGuard = field(default_factory=StampGuard)
     t: list[float] = field(default_factory=list)
     frames: list[np.ndarray] = field(default_factory=list)
+    restarts: dict[int, str] = field(default_factory=dict)  # frame -> clock jump before it
 
     def add(self, topic: str, msgtype: str, t: float, msg: Any) -> None:
         """Validate one frame; unknown names are ignored, absent map markers are NaN."""
@@ -207,6 +208,8 @@ class MarkerCollector:
             st.reject(topic, reason)
             return
         st.used[topic] += 1
+        if self.guard.resumed:
+            self.restarts[len(self.t)] = self.guard.resumed
         self.t.append(t)
         self.frames.append(frame)
 

@@ -15,7 +15,7 @@ import numpy as np
 
 from exo_dynamics.inverse_dynamics import InverseDynamics, TorqueResult
 from exo_dynamics.model import COORDINATES, Biped
-from exo_sensors.joint_filter import Estimate, KalmanBank
+from exo_sensors.joint_filter import Estimate, FilterSettings, KalmanBank, steady_acc_variance
 
 TRANSLATIONS = ("pelvis_x", "pelvis_z")
 _NO_MEASUREMENT = np.full(len(COORDINATES), np.nan)  # copied per sample
@@ -82,7 +82,9 @@ class StampGuard:
     rejected alone, unless ``confirm`` samples in a row agree on the new time (each within
     ``horizon`` of the one before): then the stream did jump, and the new time is taken
     (``jumps`` counts it). A stamp before the last accepted one is rejected; more than
-    ``tolerance`` s before it is named a clock jump back.
+    ``tolerance`` s before it is named a clock jump back. ``resumed`` names, for the stamp
+    just accepted, a jump the stream made before it (ahead, or back: the samples between
+    were rejected), else None: the data before and after do not join.
     """
 
     last: float | None = None
@@ -90,7 +92,9 @@ class StampGuard:
     tolerance: float = 0.5
     confirm: int = 3
     jumps: int = 0
+    resumed: str | None = None
     _ahead: list[float] = field(default_factory=list, repr=False)
+    _back: int = field(default=0, repr=False)
 
     def check(self, t: float) -> str | None:
         """Return a rejection reason, or None (and remember ``t``) when ``t`` is new."""
@@ -102,6 +106,7 @@ class StampGuard:
                 return "duplicate stamp"
             if t < last:
                 if last - t > self.tolerance:
+                    self._back += 1
                     return "clock jumped back (stamp before the stream's time)"
                 return "out-of-order stamp"
             if t - last > self.horizon:
@@ -113,7 +118,16 @@ class StampGuard:
                     return f"stamp more than {self.horizon:g} s ahead of the stream"
                 ahead.clear()
                 self.jumps += 1
+                self.resumed = f"clock jumped ahead {t - last:.3f} s"
+                self._ahead.clear()
+                self.last = t
+                self._back = 0
+                return None
         self._ahead.clear()
+        self.resumed = None
+        if self._back:
+            self.resumed = f"clock jumped back ({self._back} samples rejected before)"
+            self._back = 0
         self.last = t
         return None
 
@@ -246,6 +260,86 @@ class PlateBuffer:
         i = bisect_left(self.t, before) - 1
         if i > 0:
             del self.t[:i], self.w[:i]
+
+
+@dataclass(frozen=True)
+class Segment:
+    """A stretch of kinematic frames filtered as one: where it starts and why."""
+
+    start: float  # s, stamp of its first frame
+    index: int  # its first frame among the frames stepped
+    reason: str
+
+
+SETTLE_FACTOR = 2.0  # a frame is settled once var(qdd) <= this x its steady state
+
+
+@dataclass
+class JointStateStep:
+    """Measured coordinates in, the Kalman estimate out, the same offline and live.
+
+    A new filter segment starts at the first frame, at ``restart`` (the stamp guard saw the
+    clock jump) and after a stamp gap longer than ``settings.max_gap``: the bank is started
+    afresh, so no derivative spans the gap. Frames at a segment's start are counted as
+    settling (``settling``) until every started coordinate's acceleration variance is
+    within ``SETTLE_FACTOR`` of the filter's steady state at the frame's time step.
+    """
+
+    settings: FilterSettings
+    keep_history: bool = False
+    segments: list[Segment] = field(default_factory=list)
+    banks: list[KalmanBank] = field(default_factory=list)  # one per segment (offline: RTS)
+    settling: int = 0  # frames stepped before their segment's filter settled
+    settled: bool = False  # the last frame's
+    frames: int = 0
+    _last: float | None = field(default=None, repr=False)
+    _steady: dict[int, np.ndarray] = field(default_factory=dict, repr=False)
+
+    def step(self, t: float, z: np.ndarray, restart: str | None = None) -> Estimate:
+        """Filter one frame (``settled`` then says whether the filter has settled)."""
+        last = self._last
+        if last is None:
+            restart = "start"
+        elif restart is None and t - last > self.settings.max_gap:
+            gap = self.settings.max_gap
+            restart = f"stamp gap of {t - last:.3f} s (kinematics.max_gap {gap:g})"
+        if restart is not None:
+            self.segments.append(Segment(t, self.frames, restart))
+            bank = new_estimator(self.settings, self.keep_history)
+            self.banks = [*self.banks, bank] if self.keep_history else [bank]
+            self.settled = False
+            last = None
+        est = self.banks[-1].step(t, z)
+        self._last = t
+        self.frames += 1
+        if not self.settled and last is not None:
+            self.settled = self._is_settled(est, t - last)
+        if not self.settled:
+            self.settling += 1
+        return est
+
+    def _is_settled(self, est: Estimate, dt: float) -> bool:
+        key = round(dt * 1e5)  # 10 us bins: host jitter does not fill the cache
+        steady = self._steady.get(key)
+        if steady is None:
+            if len(self._steady) > 256:
+                self._steady.clear()
+            steady = steady_acc_variance(lambda: new_estimator(self.settings), key * 1e-5)
+            self._steady[key] = steady
+        v = est.var_qdd
+        started = np.isfinite(v)
+        return bool(started.any() and np.all(v[started] <= SETTLE_FACTOR * steady[started]))
+
+    def summary(self) -> list[str]:
+        """Lines for a summary: the segments after the first, and the settling frames."""
+        lines = [f"filter segment from {s.start:.3f} s: {s.reason}" for s in self.segments[1:]]
+        if self.settling:
+            lines.append(
+                f"{self.settling} frames at the start of {len(self.segments)} filter "
+                f"segment(s) before the filter settled (var(qdd) above {SETTLE_FACTOR:g}x its "
+                "steady state): their accelerations and torques carry the start-up transient"
+            )
+        return lines
 
 
 def measurement_scales() -> np.ndarray:

@@ -29,7 +29,8 @@ class FilterSettings:
 
     ``jerk_psd``: spectral density of the white jerk (rad^2/s^5) driving each coordinate;
     ``noise_std``: measurement noise standard deviation (rad; metres for pelvis_x/z use the
-    same number, scaled by ``translation_scale``); ``cutoff_hz``/``order``: Butterworth.
+    same number, scaled by ``translation_scale``); ``cutoff_hz``/``order``: Butterworth;
+    ``max_gap``: a longer gap between kinematic stamps ends a filter segment.
     """
 
     method: str = "rts"
@@ -38,12 +39,13 @@ class FilterSettings:
     translation_scale: float = 1.0
     cutoff_hz: float = 6.0
     order: int = 4
+    max_gap: float = 0.25  # s; a longer gap between kinematic stamps starts a new segment
 
     def __post_init__(self) -> None:
         """Validate the settings."""
         if self.method not in METHODS:
             raise FilterConfigError(f"filter method {self.method!r}: choose one of {METHODS}")
-        for name in ("jerk_psd", "noise_std", "translation_scale", "cutoff_hz"):
+        for name in ("jerk_psd", "noise_std", "translation_scale", "cutoff_hz", "max_gap"):
             val = getattr(self, name)
             if not np.isfinite(val) or val <= 0:
                 raise FilterConfigError(f"filter {name} must be a positive number, got {val}")
@@ -242,6 +244,21 @@ class KalmanBank:
             x_out[first:, i] = xsm[:, :, 0]
             v_out[first:, i] = np.diagonal(psm, axis1=1, axis2=2)
         return x_out, v_out
+
+
+def steady_acc_variance(bank_factory: object, dt: float, steps: int = 20000) -> np.ndarray:
+    """The steady-state acceleration variance per coordinate of a fresh bank
+    (``bank_factory()``) measured every ``dt`` s: the Riccati recursion run to convergence.
+    """
+    bank = bank_factory()  # type: ignore[operator]
+    z = np.zeros(len(bank.names))
+    prev = None
+    for k in range(steps):
+        v = bank.step(k * dt, z).var_qdd
+        if prev is not None and np.all(np.abs(v - prev) <= 1e-12 * np.abs(v)):
+            break
+        prev = v
+    return v
 
 
 def zero_lag_lowpass(t: np.ndarray, z: np.ndarray, cutoff_hz: float, order: int = 4) -> np.ndarray:

@@ -47,12 +47,13 @@ from exo_pipeline.sensor_inputs import (
     parse_markers,
     parse_sensors,
 )
-from exo_pipeline.steps import JointInput, all_finite, new_estimator
+from exo_pipeline.steps import JointInput, JointStateStep, all_finite
 from exo_sensors.imu_model import ImuReading, default_mounts
 from exo_sensors.joint_filter import Estimate
 from exo_sensors.markers import reconstruct
 
 NAME = "exo_joint_state"
+FILTER_SETTLING = "frames before the joint-state filter settled (segment starts; transient)"
 
 
 class JointStateNode(ExoNode):
@@ -67,7 +68,7 @@ class JointStateNode(ExoNode):
                 f"kinematics.filter {cfg.filter.method!r} is offline-only; live nodes run "
                 "the causal 'kalman' filter with the same jerk_psd and noise_std"
             )
-        self.bank = new_estimator(cfg.filter)
+        self.joint_step = JointStateStep(cfg.filter)  # segments, settling: as offline
         self.joints = JointInput(topics.JOINT_STATES_MEASURED, self.stats)
         imus = self.param(
             "monitored_imus",
@@ -172,11 +173,27 @@ class JointStateNode(ExoNode):
             z = self.joints.parse(t, names, position)
             if z is None:
                 return
-            est = self.bank.step(t, z)
+            est = self._filter(t, z, self.joints.guard.resumed)
         except Exception as exc:  # bad input is counted, never fatal
             self.stats.reject(topics.JOINT_STATES_MEASURED, f"error: {type(exc).__name__}")
             return
         self.publish(est, stamp)
+
+    def _filter(self, t: float, z: np.ndarray, restart: str | None) -> Estimate:
+        """The joint-state step; a new segment is logged, settling frames counted."""
+        step = self.joint_step
+        n = len(step.segments)
+        est = step.step(t, z, restart)
+        if len(step.segments) > n and n:
+            seg = step.segments[-1]
+            kind = "stamp gap" if seg.reason.startswith("stamp gap") else seg.reason[:18]
+            self.stats.notes[f"filter segments restarted: {kind.strip()}"] += 1
+            self.get_logger().warning(
+                f"new joint-state filter segment at {seg.start:.3f} s: {seg.reason}"
+            )
+        if not step.settled:
+            self.stats.notes[FILTER_SETTLING] += 1
+        return est
 
     def on_markers(self, msg: MarkerSet) -> None:
         """Validate a marker frame, reconstruct its coordinates, filter, publish."""
@@ -192,7 +209,7 @@ class JointStateNode(ExoNode):
             z = reconstruct(self.mmap, dict(zip(self.mmap.names, frame, strict=True)))
             if not np.isfinite(z).all():
                 self.stats.notes[f"{topic}: frames with a coordinate occluded"] += 1
-            est = self.bank.step(t, z)
+            est = self._filter(t, z, self.markers.guard.resumed)
         except Exception as exc:  # bad input is counted, never fatal
             self.stats.reject(topic, f"error: {type(exc).__name__}")
             return

@@ -375,3 +375,42 @@ def test_monitored_imus_are_taken_in_batches_and_gaps_counted(rig, demo_config, 
     timed.destroy_node()
     assert timed.stats.received[topic] == 4
     assert not timed.stats.rejected[topic]
+
+
+def test_joint_state_segments_live_as_offline(rig, demo_config, live):
+    """A stall longer than kinematics.max_gap and a clock jump back restart the live filter
+    where the offline step restarts it; the estimates are the offline step's.
+    """
+    from exo_pipeline.steps import JointStateStep, StampGuard
+
+    node = rig.add(JointStateNode(demo_config, context=rig.ctx))
+    out = []
+    rig.driver.create_subscription(JointState, topics.JOINT_STATES, out.append, output_qos(200))
+    pub = rig.driver.create_publisher(JointState, topics.JOINT_STATES_MEASURED, output_qos(200))
+    assert live.wait_matched(rig.executor, [pub, node.pub_states])
+    names = list(COORDINATES)
+    base = np.array([0.0, 0.93, 0.0, 0.1, 0.2, 0.0, -0.1, 0.1, 0.0])
+    stamps = [1.0 + 0.01 * k for k in range(30)]  # to 1.29
+    stamps += [1.8 + 0.01 * k for k in range(30)]  # 0.51 s stall: a new segment
+    stamps += [1.0 + 0.01 * k for k in range(10)]  # the clock jumps back 1.09 s: rejected
+    stamps += [2.1 + 0.01 * k for k in range(20)]  # resumes after the stream's time
+    frames = [(t, base + 0.05 * np.sin(3.0 * t)) for t in stamps]
+    for t, z in frames:
+        pub.publish(_js(t, names, z))
+    st = node.stats
+    topic = topics.JOINT_STATES_MEASURED
+    assert live.spin_until(rig.executor, lambda: st.received[topic] == len(frames))
+    assert live.spin_until(rig.executor, lambda: len(out) == 80)
+    kinds = [seg.reason.split(" ")[:2] for seg in node.joint_step.segments]
+    assert kinds == [["start"], ["stamp", "gap"], ["clock", "jumped"]]
+    # the offline step on the same samples, with the same guard
+    guard, step, expected = StampGuard(), JointStateStep(node.cfg.filter), []
+    for t, z in frames:
+        if guard.check(t) is None:
+            expected.append(step.step(t, z, guard.resumed).q)
+    got = [np.array(m.position) for m in out]
+    np.testing.assert_allclose(got, expected, atol=1e-12)
+    diag = node.publish_diagnostics()
+    notes = {kv.key: kv.value for kv in diag.status[0].values if kv.key.startswith("note")}
+    assert notes["note: filter segments restarted: stamp gap"] == "1"
+    assert notes["note: filter segments restarted: clock jumped back"] == "1"
