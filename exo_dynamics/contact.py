@@ -130,7 +130,8 @@ def assign_foot(
 ) -> str:
     """Foot standing on the plate: fixed by config, else the foot whose heel-toe segment is
     nearest the centre of pressure (horizontal distance). ``feet``: name -> (heel, toe),
-    arrays or float sequences.
+    arrays or float sequences. ``""`` when no distance is finite (a non-finite centre of
+    pressure or foot position): the load cannot be placed.
     """
     if plate.foot != "auto":
         return plate.foot

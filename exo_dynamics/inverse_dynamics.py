@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections import Counter
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
@@ -72,6 +73,7 @@ class InverseDynamics:
 
     def __post_init__(self) -> None:
         """A zero external-force vector, reused every step."""
+        self.unplaced: Counter[str] = Counter()  # plate -> loads with no foot (non-finite)
         self._fext = pin.StdVec_Force()
         self._fext.extend([pin.Force.Zero()] * self.biped.model.njoints)
         fr = self.biped.frame
@@ -92,7 +94,11 @@ class InverseDynamics:
                 continue
             if feet is None:
                 feet = self._feet(q_pin)
-            per_foot.setdefault(assign_foot(plate, load.cop, feet), []).append(load)
+            foot = assign_foot(plate, load.cop, feet)
+            if not foot:
+                self.unplaced[name] += 1
+                continue
+            per_foot.setdefault(foot, []).append(load)
         return {foot: _sum_loads(ls) for foot, ls in per_foot.items()}
 
     def _feet(self, q_pin: np.ndarray) -> dict[str, tuple[list[float], list[float]]]:

@@ -81,6 +81,11 @@ def _connections_messages(
                 yield conn, log_ns, raw, reader
     except (AnyReaderError, ReaderError, FileNotFoundError) as exc:
         raise BagError(f"cannot read bag {path}: {exc}") from exc
+    except Exception as exc:  # the reader on corrupt bytes (only its code runs in here)
+        raise BagError(
+            f"cannot read bag {path}: corrupt data ({type(exc).__name__}: {exc}); "
+            f"`exo bag recover {path}` may salvage the complete chunks"
+        ) from exc
 
 
 def _checked(path: str | Path) -> Path:
@@ -104,6 +109,9 @@ def bag_topics(path: str | Path) -> dict[str, tuple[str, int]]:
             return {c.topic: (c.msgtype, c.msgcount) for c in reader.connections}
     except (AnyReaderError, ReaderError, FileNotFoundError) as exc:
         raise BagError(f"cannot read bag {path}: {exc}") from exc
+    except Exception as exc:  # the reader on corrupt bytes
+        raise BagError(f"cannot read bag {path}: corrupt data ({type(exc).__name__}: {exc})"
+                       ) from exc
 
 
 class BagWriter:

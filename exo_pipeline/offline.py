@@ -239,6 +239,9 @@ def process_trial(trial: Trial, cfg: PipelineConfig, show_progress: bool = False
             bar.update()
     if bar:
         bar.close()
+    for plate, n in step.dynamics.unplaced.items():
+        notes.append(f"warning: plate {plate}: {n} frames with a load no foot could take "
+                     "(non-finite centre of pressure or foot position): not applied")
     if not trial.plates or all(not b.t for b in trial.plates.values()):
         notes.append("no force-plate data: torques include no ground reaction")
     has_plates = any(b.t for b in trial.plates.values())

@@ -45,6 +45,23 @@ class InputStats:
         """Total rejected samples of a topic."""
         return sum(self.rejected[topic].values())
 
+    def counts(self, topic: str) -> tuple[int, int, int]:
+        """(received, used, rejected) of a topic, for :meth:`error`."""
+        return self.received[topic], self.used[topic], self.n_rejected(topic)
+
+    def error(self, topic: str, exc: BaseException, before: tuple[int, int, int]) -> None:
+        """Count one sample whose handling raised ``exc``, given :meth:`counts` from before
+        it: received once, and rejected once (a use already counted is taken back).
+        """
+        received, used, rejected = before
+        if self.received[topic] == received:
+            self.received[topic] += 1
+        if self.n_rejected(topic) > rejected:
+            return  # the handler rejected it, then failed
+        if self.used[topic] > used:
+            self.used[topic] -= 1
+        self.reject(topic, f"error: {type(exc).__name__}")
+
     def topics(self) -> list[str]:
         """Every topic seen."""
         return sorted(set(self.received) | set(self.rejected))

@@ -156,11 +156,13 @@ class InverseDynamicsNode(ExoNode):
 
     def on_wrench(self, name: str, msg: WrenchStamped) -> None:
         """Buffer a plate sample, then process the estimates it completes."""
+        topic = topics.forceplate_wrench(name)
+        before = self.stats.counts(topic)
         try:
             f, m = msg.wrench.force, msg.wrench.torque
             self.plates[name].add(stamp_seconds(msg.header.stamp), (f.x, f.y, f.z), (m.x, m.y, m.z))
         except Exception as exc:  # bad input is counted, never fatal
-            self.stats.reject(topics.forceplate_wrench(name), f"error: {type(exc).__name__}")
+            self.stats.error(topic, exc, before)
             return
         self._last_plate_rx[name] = time.monotonic()
         self.drain()
@@ -169,22 +171,25 @@ class InverseDynamicsNode(ExoNode):
         """A plate sample as CDR bytes, decoded with two ``struct`` reads (about 4x cheaper
         than rclpy's deserialization into a message).
         """
+        topic = topics.forceplate_wrench(name)
+        before = self.stats.counts(topic)
         try:
             self.plates[name].add_wrench(*decode_wrench(raw))
         except Exception as exc:  # bad input is counted, never fatal
-            self.stats.reject(topics.forceplate_wrench(name), f"error: {type(exc).__name__}")
+            self.stats.error(topic, exc, before)
             return
         self._last_plate_rx[name] = time.monotonic()
         self.drain()
 
     def on_estimate(self, msg: JointStateEstimate) -> None:
         """Validate an estimate (as offline does for an upstream topic) and queue it."""
+        before = self.stats.counts(self.input_topic)
         try:
             est = _upstream_estimate(
                 msg, stamp_seconds(msg.header.stamp), self.guard, self.stats, self.input_topic
             )
         except Exception as exc:  # bad input is counted, never fatal
-            self.stats.reject(self.input_topic, f"error: {type(exc).__name__}")
+            self.stats.error(self.input_topic, exc, before)
             return
         if est is not None:
             self.pending.append((est, copy_stamp(msg.header.stamp)))
@@ -308,7 +313,8 @@ class InverseDynamicsNode(ExoNode):
 
     def health(self) -> tuple[int, str, list[tuple[str, str]]]:
         missing = dict(self.torque_step.missing_plate)
-        level = WARN if missing or self.forced else OK
+        unplaced = dict(self.torque_step.dynamics.unplaced)
+        level = WARN if missing or self.forced or unplaced else OK
         values = [
             ("torques published", str(self.published)),
             ("estimates waiting for plates", str(len(self.pending))),
@@ -318,6 +324,8 @@ class InverseDynamicsNode(ExoNode):
             ("frames held back (total)", str(self.frames_held)),
         ]
         values += [(f"frames without plate {n}", str(c)) for n, c in missing.items()]
+        values += [(f"plate {n} loads no foot could take (non-finite)", str(c))
+                   for n, c in unplaced.items()]
         if self.estimated:
             es = self.estimated_step
             values += [

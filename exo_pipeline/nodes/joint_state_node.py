@@ -161,6 +161,7 @@ class JointStateNode(ExoNode):
         """Decode a JointState (CDR bytes), step the filter, publish both outputs with the
         measurement's stamp.
         """
+        before = self.stats.counts(topics.JOINT_STATES_MEASURED)
         try:
             try:
                 sec, nanosec, names, position = decode_joint_state(raw)
@@ -175,7 +176,7 @@ class JointStateNode(ExoNode):
                 return
             est = self._filter(t, z, self.joints.guard.resumed)
         except Exception as exc:  # bad input is counted, never fatal
-            self.stats.reject(topics.JOINT_STATES_MEASURED, f"error: {type(exc).__name__}")
+            self.stats.error(topics.JOINT_STATES_MEASURED, exc, before)
             return
         self.publish(est, stamp)
 
@@ -198,6 +199,7 @@ class JointStateNode(ExoNode):
     def on_markers(self, msg: MarkerSet) -> None:
         """Validate a marker frame, reconstruct its coordinates, filter, publish."""
         topic = topics.MOCAP_MARKERS
+        before = self.stats.counts(topic)
         try:
             t = stamp_seconds(msg.header.stamp)
             n = len(self.markers.t)
@@ -211,7 +213,7 @@ class JointStateNode(ExoNode):
                 self.stats.notes[f"{topic}: frames with a coordinate occluded"] += 1
             est = self._filter(t, z, self.markers.guard.resumed)
         except Exception as exc:  # bad input is counted, never fatal
-            self.stats.reject(topic, f"error: {type(exc).__name__}")
+            self.stats.error(topic, exc, before)
             return
         self.publish(est, copy_stamp(msg.header.stamp))
 
@@ -220,6 +222,7 @@ class JointStateNode(ExoNode):
         or when this sample cannot join it).
         """
         topic = topics.imu(seg)
+        before = self.stats.counts(topic)
         try:
             t = stamp_seconds(msg.header.stamp)
             n = len(self.imus.samples)
@@ -228,7 +231,7 @@ class JointStateNode(ExoNode):
                 return  # rejected (counted)
             _, _, reading = self.imus.samples.pop()
         except Exception as exc:  # bad input is counted, never fatal
-            self.stats.reject(topic, f"error: {type(exc).__name__}")
+            self.stats.error(topic, exc, before)
             return
         p = self._pending
         tol = self.sensor_cfg.sync_tolerance
