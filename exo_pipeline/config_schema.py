@@ -11,10 +11,12 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from types import UnionType
+from typing import Annotated, Any, Literal, Union, get_args, get_origin
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic.fields import FieldInfo
 
 MAX_BYTES = 1_000_000
 """A config file larger than this is refused (the commented examples are about 5 kB)."""
@@ -51,11 +53,13 @@ class SegmentOverride(_Section):
 class Subject(_Section):
     """``subject``: body mass (kg) and height (m) are required."""
 
-    mass: Positive  # kg; implausible values (units) are named by make_subject
-    height: Positive  # m
-    table: Literal["winter", "seed004"] | None = None
+    mass: Annotated[Positive, Field(description="subject body mass (kg)")]
+    height: Annotated[Positive, Field(description="subject standing height (m)")]
+    table: Annotated[Literal["winter", "seed004"] | None,
+                     Field(description="anthropometric table")] = None
     segments: dict[Literal["hat", "thigh", "shank", "foot"], SegmentOverride] | None = None
-    urdf: str | None = None
+    urdf: Annotated[str | None, Field(
+        description="URDF of the subject's model (replaces the anthropometric model)")] = None
 
 
 class Forceplate(_Section):
@@ -72,20 +76,31 @@ class Kinematics(_Section):
     """``kinematics``: source of the joint states and the joint-state filter."""
 
     source: Literal["joint_states", "imu", "markers"] | None = None
-    input: str | None = None
-    filter: Literal["kalman", "rts", "butterworth"] | None = None
-    jerk_psd: Positive | None = None
-    noise_std: Positive | None = None
-    translation_scale: Positive | None = None
-    cutoff_hz: Positive | None = None
-    order: Annotated[int, Field(ge=2, le=12, multiple_of=2)] | None = None
-    max_gap: Positive | None = None
+    input: Annotated[str | None, Field(
+        description="an upstream JointStateEstimate topic used as is")] = None
+    filter: Annotated[Literal["kalman", "rts", "butterworth"] | None, Field(
+        description="kinematic filter; live nodes always run the causal 'kalman'")] = None
+    jerk_psd: Annotated[Positive | None, Field(
+        description="white-jerk spectral density of the Kalman model (rad^2/s^5)")] = None
+    noise_std: Annotated[Positive | None, Field(
+        description="measurement noise std (rad; pelvis x/z use a tenth, in m)")] = None
+    translation_scale: Annotated[Positive | None, Field(
+        description="noise scale of translations")] = None
+    cutoff_hz: Annotated[Positive | None, Field(
+        description="Butterworth cut-off (Hz, offline only)")] = None
+    order: Annotated[int | None, Field(ge=2, le=12, multiple_of=2,
+                                       description="Butterworth order (offline only)")] = None
+    max_gap: Annotated[Positive | None, Field(
+        description="a longer gap between kinematic stamps starts a new filter segment (s)"
+    )] = None
 
 
 class Grf(_Section):
     """``grf``: plates or the estimated ground reaction."""
 
-    max_gap: Positive | None = None
+    max_gap: Annotated[Positive | None, Field(
+        description="no load from a plate whose nearest samples are farther than this (s)"
+    )] = None
     source: Literal["plates", "estimated"] | None = None
     split: Literal["ren", "ren_vertical", "vpp"] | None = None
     heel_strike_delay: Annotated[float, Field(ge=0.0, le=0.1)] | None = None
@@ -229,3 +244,75 @@ def load_yaml(path: str | Path) -> Any:
         return yaml.load(text, Loader=_BoundedLoader)
     except ConfigSchemaError as exc:
         raise ConfigSchemaError(f"{path}: {exc}") from None
+
+
+def _leaf_model(annotation: Any) -> Any:
+    """The annotation without ``| None``; a mapping's value type for ``dict[K, V]``."""
+    args = [a for a in get_args(annotation) if a is not type(None)]
+    if get_origin(annotation) in (Union, UnionType) and len(args) == 1:
+        return _leaf_model(args[0])
+    return annotation
+
+
+def field_of(dotted: str) -> FieldInfo | None:
+    """The schema's field for a dotted parameter name (``forceplates.right.threshold``), or
+    None when the schema has no such key.
+    """
+    model: Any = PipelineFile
+    info = None
+    parts = dotted.split(".")
+    i = 0
+    while i < len(parts):
+        if not (isinstance(model, type) and issubclass(model, BaseModel)):
+            return None
+        info = model.model_fields.get(parts[i])
+        if info is None:
+            return None
+        model = _leaf_model(info.annotation)
+        i += 1
+        if get_origin(model) is dict:  # the next part is a key of the mapping
+            model = _leaf_model(get_args(model)[1])
+            i += 1
+    return info
+
+
+def _type_text(annotation: Any) -> str:
+    ann = _leaf_model(annotation)
+    limits: list[str] = []
+    if get_origin(ann) is Annotated:
+        ann, *meta = get_args(ann)
+        for m in meta:
+            for items in (getattr(m, "metadata", None) or [m]):
+                for k, sym in (("gt", ">"), ("ge", ">="), ("lt", "<"), ("le", "<=")):
+                    if getattr(items, k, None) is not None:
+                        limits.append(f"{sym} {getattr(items, k)}")
+    if get_origin(ann) is Literal:
+        return "one of " + " | ".join(map(str, get_args(ann)))
+    if get_origin(ann) is tuple:
+        return f"{len(get_args(ann))} values"
+    name = getattr(ann, "__name__", str(ann))
+    return " ".join([name, *limits])
+
+
+def describe(dotted: str) -> str:
+    """A ROS parameter description for a config key, from the schema."""
+    info = field_of(dotted)
+    if info is None:
+        return "pipeline config value"
+    text = _type_text(info.annotation)
+    limits = [f"{sym} {getattr(m, k)}" for m in info.metadata
+              for k, sym in (("gt", ">"), ("ge", ">="), ("lt", "<"), ("le", "<="))
+              if getattr(m, k, None) is not None]
+    text = " ".join([text, *limits])
+    return f"{info.description} ({text})" if info.description else f"config value ({text})"
+
+
+def is_integer(dotted: str) -> bool:
+    """True for a config key the schema types as a whole number."""
+    info = field_of(dotted)
+    if info is None:
+        return False
+    ann = _leaf_model(info.annotation)
+    if get_origin(ann) is Annotated:
+        ann = get_args(ann)[0]
+    return ann is int

@@ -26,6 +26,7 @@ from rclpy.qos import (
 )
 
 from exo_msgs_py import topics
+from exo_pipeline import config_schema
 from exo_pipeline.config import PipelineConfig, parse_config
 from exo_pipeline.nodes import gc_pauses, params
 from exo_pipeline.nodes.diagnostics import InputMonitor, status
@@ -108,7 +109,7 @@ class ExoNode(Node):
                 n,
                 default,
                 ParameterDescriptor(
-                    description=params.DESCRIPTIONS.get(n, "pipeline config value"),
+                    description=config_schema.describe(n),
                     read_only=True,
                     dynamic_typing=True,  # YAML may write 65 or 65.0
                 ),

@@ -4,7 +4,8 @@ A config mapping (``config/demo.yaml``, or the ``ros__parameters`` of a paramete
 flattened into dotted parameter names (``subject.mass``, ``forceplates.right.position``), as
 ROS 2 itself names nested parameters; the node declares each one and rebuilds the mapping from
 the declared values for :func:`exo_pipeline.config.parse_config`. Offline and live therefore
-read one file with one validator.
+read one file with one validator; descriptions and integer types come from the schema
+(:mod:`exo_pipeline.config_schema`).
 """
 
 from __future__ import annotations
@@ -13,27 +14,10 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from exo_pipeline import config_schema
 from exo_pipeline.config import _TOP_KEYS, read_yaml_mapping, unwrap_ros_parameters
 
 TOP_KEYS = tuple(sorted(_TOP_KEYS))  # the config's own sections, whatever they grow to
-INTEGER_KEYS = frozenset({"kinematics.order"})
-
-DESCRIPTIONS = {
-    "subject.mass": "subject body mass (kg)",
-    "subject.height": "subject standing height (m)",
-    "subject.table": "anthropometric table: winter | seed004",
-    "subject.urdf": "URDF of the subject's model (replaces the anthropometric model)",
-    "kinematics.filter": "kinematic filter; live nodes always run the causal 'kalman'",
-    "kinematics.jerk_psd": "white-jerk spectral density of the Kalman model (rad^2/s^5)",
-    "kinematics.noise_std": "measurement noise std (rad; pelvis x/z use a tenth, in m)",
-    "kinematics.translation_scale": "noise scale of translations",
-    "kinematics.cutoff_hz": "Butterworth cut-off (offline only)",
-    "kinematics.order": "Butterworth order (offline only)",
-    "kinematics.input": "an upstream JointStateEstimate topic used as is",
-    "grf.max_gap": "no load from a plate whose nearest samples are farther than this (s)",
-}
-
-
 def unwrap(raw: Mapping[str, Any] | None) -> dict[str, Any]:
     """The pipeline mapping of a config: its top level, or the first ``ros__parameters``."""
     return dict(unwrap_ros_parameters(raw or {}))
@@ -53,7 +37,7 @@ def _coerce(name: str, value: Any) -> Any:
     if isinstance(value, bool | str):
         return value
     if isinstance(value, int | float):
-        return int(value) if name in INTEGER_KEYS else float(value)
+        return int(value) if config_schema.is_integer(name) else float(value)
     if isinstance(value, list | tuple):
         if value and all(isinstance(v, int | float) and not isinstance(v, bool) for v in value):
             return [float(v) for v in value]

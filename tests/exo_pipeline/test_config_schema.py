@@ -97,3 +97,23 @@ def test_python_tags_are_refused(tmp_path: Path) -> None:
     path.write_text("subject: !!python/object/apply:os.system ['echo hi']\n")
     with pytest.raises(ConfigError, match="not valid YAML"):
         read_yaml_mapping(path)
+
+
+def test_the_schema_knows_every_ros_parameter_of_the_shipped_configs() -> None:
+    """The nodes declare one ROS parameter per config leaf, described and typed by the
+    schema: every leaf of every shipped config is a schema field.
+    """
+    from exo_pipeline import config_schema
+    from exo_pipeline.nodes import params
+
+    root = Path(__file__).resolve().parents[2] / "config"
+    for path in sorted(root.glob("*.yaml")):
+        if path.name == "actuators.yaml":
+            continue
+        for name, value in params.flatten(params.read_yaml(path)).items():
+            assert config_schema.field_of(name) is not None, (path.name, name)
+            is_int = isinstance(value, int) and not isinstance(value, bool)
+            assert is_int == config_schema.is_integer(name), name
+    assert config_schema.describe("subject.mass").startswith("subject body mass (kg)")
+    assert "one of kalman | rts | butterworth" in config_schema.describe("kinematics.filter")
+    assert config_schema.field_of("kinematics.nope") is None
