@@ -29,7 +29,9 @@ from exo_pipeline.steps import (
     JointStateStep,
     PlateBuffer,
     StampGuard,
+    TorqueGate,
     TorqueStep,
+    gate_applies,
 )
 from exo_sensors.joint_filter import Estimate, butterworth_states
 
@@ -195,10 +197,7 @@ def estimate_states(
                     for k, e in enumerate(ests[a:b])]
         ests = out
         notes.append("Butterworth: variances not estimated (NaN)")
-    lines = step.summary()
-    if method != "kalman":  # the smoothers have no start-up transient of the causal filter
-        lines = [line for line in lines if "settled" not in line]
-    notes += lines
+    notes += step.summary()
     return ests, notes
 
 
@@ -229,16 +228,22 @@ def process_trial(trial: Trial, cfg: PipelineConfig, show_progress: bool = False
         notes += [f"warning: {w}" for w in plausibility.angle_warnings(q)]
     biped = cfg.biped()
     step = TorqueStep(biped, InverseDynamics(biped, cfg.plates), trial.plates)
+    gate = (TorqueGate(cfg.filter, settling=cfg.filter.method == "kalman")
+            if gate_applies(cfg.kinematics_source, cfg.kinematics_topic)
+            and cfg.filter.method != "butterworth" else None)
     tau = np.empty((len(ests), len(COORDINATES)))
+    gated = np.zeros(len(ests), bool)
     loads = []
     for k, est in enumerate(ests):
         out = step(est)
         tau[k] = out.tau
+        gated[k] = gate is not None and not gate(est)
         loads.append(out.loads)
         if bar:
             bar.update()
     if bar:
         bar.close()
+    notes += gate.summary() if gate is not None else []
     for plate, n in step.dynamics.unplaced.items():
         notes.append(f"warning: plate {plate}: {n} frames with a load no foot could take "
                      "(non-finite centre of pressure or foot position): not applied")
@@ -246,6 +251,7 @@ def process_trial(trial: Trial, cfg: PipelineConfig, show_progress: bool = False
         notes.append("no force-plate data: torques include no ground reaction")
     has_plates = any(b.t for b in trial.plates.values())
     tau, wearable = wearable_torques.apply(cfg, biped, ests, tau, notes, has_plates)
+    tau[gated] = np.nan  # extrapolated angles: no torque, counted in the notes
     return Result(
         ests, tau, trial.stats, dict(step.missing_plate), time.perf_counter() - start, notes,
         loads, wearable=wearable, ignored_topics=dict(trial.ignored_topics),

@@ -15,7 +15,13 @@ import numpy as np
 
 from exo_dynamics.inverse_dynamics import InverseDynamics, TorqueResult
 from exo_dynamics.model import COORDINATES, Biped
-from exo_sensors.joint_filter import Estimate, FilterSettings, KalmanBank, steady_acc_variance
+from exo_sensors.joint_filter import (
+    START_ACC_VAR,
+    Estimate,
+    FilterSettings,
+    KalmanBank,
+    steady_acc_variance,
+)
 
 TRANSLATIONS = ("pelvis_x", "pelvis_z")
 _NO_MEASUREMENT = np.full(len(COORDINATES), np.nan)  # copied per sample
@@ -288,32 +294,25 @@ class Segment:
     reason: str
 
 
-SETTLE_FACTOR = 2.0  # a frame is settled once var(qdd) <= this x its steady state
-
-
 @dataclass
 class JointStateStep:
     """Measured coordinates in, the Kalman estimate out, the same offline and live.
 
     A new filter segment starts at the first frame, at ``restart`` (the stamp guard saw the
     clock jump) and after a stamp gap longer than ``settings.max_gap``: the bank is started
-    afresh, so no derivative spans the gap. Frames at a segment's start are counted as
-    settling (``settling``) until every started coordinate's acceleration variance is
-    within ``SETTLE_FACTOR`` of the filter's steady state at the frame's time step.
+    afresh, so no derivative spans the gap (:class:`TorqueGate` then holds the torques back
+    while it settles).
     """
 
     settings: FilterSettings
     keep_history: bool = False
     segments: list[Segment] = field(default_factory=list)
     banks: list[KalmanBank] = field(default_factory=list)  # one per segment (offline: RTS)
-    settling: int = 0  # frames stepped before their segment's filter settled
-    settled: bool = False  # the last frame's
     frames: int = 0
     _last: float | None = field(default=None, repr=False)
-    _steady: dict[int, np.ndarray] = field(default_factory=dict, repr=False)
 
     def step(self, t: float, z: np.ndarray, restart: str | None = None) -> Estimate:
-        """Filter one frame (``settled`` then says whether the filter has settled)."""
+        """Filter one frame."""
         last = self._last
         if last is None:
             restart = "start"
@@ -324,39 +323,103 @@ class JointStateStep:
             self.segments.append(Segment(t, self.frames, restart))
             bank = new_estimator(self.settings, self.keep_history)
             self.banks = [*self.banks, bank] if self.keep_history else [bank]
-            self.settled = False
-            last = None
         est = self.banks[-1].step(t, z)
         self._last = t
         self.frames += 1
-        if not self.settled and last is not None:
-            self.settled = self._is_settled(est, t - last)
-        if not self.settled:
-            self.settling += 1
         return est
 
-    def _is_settled(self, est: Estimate, dt: float) -> bool:
-        key = round(dt * 1e5)  # 10 us bins: host jitter does not fill the cache
+    def summary(self) -> list[str]:
+        """Lines for a summary: the segments after the first."""
+        return [f"filter segment from {s.start:.3f} s: {s.reason}" for s in self.segments[1:]]
+
+
+BRIDGE_STD_DEG = 2.0  # a coordinate whose position std exceeds this was bridged too long
+SETTLE_FACTOR = 2.0  # a frame is settled once var(qdd) <= this x its steady state
+
+
+@dataclass
+class TorqueGate:
+    """Torques only from settled, measured joint states; others are left out and counted.
+
+    Two causes, each a frame whose torque would be made of something else than data:
+
+    - bridged: a coordinate the filter only predicts (its samples missing) grows in
+      variance; once its position std is above the larger of ``BRIDGE_STD_DEG`` and twice
+      the measurement noise (scaled like the noise for the pelvis translations), the angles
+      are extrapolated (with the default ``jerk_psd`` after a gap of about 0.12 s);
+    - settling (``settling=True``, the causal filter): a coordinate's acceleration variance
+      above ``SETTLE_FACTOR`` times the filter's steady state at the stream's time step (the
+      median of the last steps), as at the start of a stream or of a filter segment.
+    """
+
+    settings: FilterSettings
+    settling: bool = True
+    bridged: Counter[str] = field(default_factory=Counter)  # coordinate -> frames
+    unsettled: int = 0
+    frames: int = 0  # frames left without torques
+    _last: float | None = field(default=None, repr=False)
+    _dts: list[float] = field(default_factory=list, repr=False)
+    _steady: dict[int, np.ndarray] = field(default_factory=dict, repr=False)
+
+    def __post_init__(self) -> None:
+        """The per-coordinate variance bound."""
+        std = max(np.deg2rad(BRIDGE_STD_DEG), 2.0 * self.settings.noise_std)
+        self._scales2 = measurement_scales() ** 2
+        self._bound = std**2 * self._scales2
+
+    def __call__(self, est: Estimate) -> bool:
+        """True when ``est`` may give a torque."""
+        ok = True
+        if self.settling and not self._settled(est):
+            self.unsettled += 1
+            ok = False
+        v = est.var_q
+        over = np.isfinite(v) & (v > self._bound)
+        if over.any():
+            for i in np.flatnonzero(over):
+                self.bridged[COORDINATES[i]] += 1
+            ok = False
+        self.frames += not ok
+        return ok
+
+    def _settled(self, est: Estimate) -> bool:
+        if self._last is not None and est.t > self._last:
+            self._dts = [*self._dts[-4:], est.t - self._last]
+        self._last = est.t
+        v = est.var_qdd
+        started = np.isfinite(v)
+        if not self._dts:  # a stream's first frame: settled unless it is a filter's start
+            return bool(np.all(v[started] < 0.5 * START_ACC_VAR * self._scales2[started]))
+        key = round(float(np.median(self._dts)) * 1e5)  # 10 us bins
         steady = self._steady.get(key)
         if steady is None:
             if len(self._steady) > 256:
                 self._steady.clear()
             steady = steady_acc_variance(lambda: new_estimator(self.settings), key * 1e-5)
             self._steady[key] = steady
-        v = est.var_qdd
-        started = np.isfinite(v)
-        return bool(started.any() and np.all(v[started] <= SETTLE_FACTOR * steady[started]))
+        return bool(np.all(v[started] <= SETTLE_FACTOR * steady[started]))
 
     def summary(self) -> list[str]:
-        """Lines for a summary: the segments after the first, and the settling frames."""
-        lines = [f"filter segment from {s.start:.3f} s: {s.reason}" for s in self.segments[1:]]
-        if self.settling:
+        """Lines for the summary: frames left without torques, and why."""
+        lines = []
+        if self.unsettled:
             lines.append(
-                f"{self.settling} frames at the start of {len(self.segments)} filter "
-                f"segment(s) before the filter settled (var(qdd) above {SETTLE_FACTOR:g}x its "
-                "steady state): their accelerations and torques carry the start-up transient"
+                f"{self.unsettled} frames without torques (NaN) while the joint-state filter "
+                f"settled (stream or segment start: var(qdd) above {SETTLE_FACTOR:g}x steady)"
+            )
+        if self.bridged:
+            which = ", ".join(f"{c} {n}" for c, n in self.bridged.items())
+            lines.append(
+                f"warning: frames without torques (NaN): a coordinate missing too long to "
+                f"bridge (position std above {BRIDGE_STD_DEG:g} deg; frames per coordinate: "
+                f"{which})"
             )
         return lines
+
+
+def gate_applies(kinematics_source: str, kinematics_topic: str | None) -> bool:
+    """The bridge gate is for the joint-state Kalman filter's own estimates."""
+    return kinematics_topic is None and kinematics_source in ("joint_states", "markers")
 
 
 def measurement_scales() -> np.ndarray:

@@ -53,6 +53,9 @@ class FilterSettings:
             raise FilterConfigError("Butterworth order must be even (filtfilt doubles it)")
 
 
+START_ACC_VAR = 1e4  # a coordinate's acceleration variance when its filter starts, rad^2/s^4
+
+
 @dataclass(frozen=True)
 class Estimate:
     """One frame's estimate; arrays in the bank's coordinate order."""
@@ -158,7 +161,7 @@ class KalmanBank:
         sc2 = self.scales[new] ** 2  # type: ignore[index]
         rows = np.zeros((int(new.sum()), 10))
         rows[:, 0] = z[new]
-        rows[:, 3], rows[:, 6], rows[:, 8] = self._r[new] * sc2, 1e2 * sc2, 1e4 * sc2
+        rows[:, 3], rows[:, 6], rows[:, 8] = self._r[new] * sc2, 1e2 * sc2, START_ACC_VAR * sc2
         rows[:, 9] = self._q_scale[new]
         self._s[new] = rows
         self._started |= new

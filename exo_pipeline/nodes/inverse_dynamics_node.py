@@ -21,6 +21,7 @@ import struct
 import time
 from collections import deque
 from collections.abc import Callable, Mapping
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -36,7 +37,14 @@ from exo_msgs_py.cdr import NamedArraysCdr
 from exo_pipeline.nodes.base import ExoNode, copy_stamp, stamp_seconds
 from exo_pipeline.nodes.diagnostics import OK, WARN
 from exo_pipeline.offline import TORQUE_NAMES, _upstream_estimate
-from exo_pipeline.steps import PlateBuffer, StampGuard, TorqueStep, all_finite
+from exo_pipeline.steps import (
+    PlateBuffer,
+    StampGuard,
+    TorqueGate,
+    TorqueStep,
+    all_finite,
+    gate_applies,
+)
 from exo_pipeline.wearable_torques import GRF_TOPIC, UNCERTAINTY_TOPIC, EstimatedTorqueStep
 from exo_sensors.joint_filter import Estimate
 
@@ -110,6 +118,9 @@ class InverseDynamicsNode(ExoNode):
             }
             self._stamp: Any = None
         self.guard = StampGuard()
+        # no torque from a settling filter or angles bridged too long (as offline)
+        self.gate = (TorqueGate(cfg.filter)
+                     if gate_applies(cfg.kinematics_source, cfg.kinematics_topic) else None)
         self.pending: deque[tuple[Estimate, Any]] = deque()
         now = time.monotonic()
         self._last_plate_rx = dict.fromkeys(cfg.plates, now)
@@ -241,6 +252,9 @@ class InverseDynamicsNode(ExoNode):
             start = time.perf_counter()
             out = self.step(est)
             self.step_seconds = time.perf_counter() - start
+            if self.gate is not None and not self.gate(est):
+                # published as NaN (unknown), as offline: settling filter or bridged angles
+                out = replace(out, tau=np.full(len(COORDINATES), np.nan))
             self.pub.publish(
                 self._torques_cdr.encode(
                     stamp.sec, stamp.nanosec, est.q, est.qd, out.tau, index=_REORDER
@@ -326,6 +340,12 @@ class InverseDynamicsNode(ExoNode):
         values += [(f"frames without plate {n}", str(c)) for n, c in missing.items()]
         values += [(f"plate {n} loads no foot could take (non-finite)", str(c))
                    for n, c in unplaced.items()]
+        if self.gate is not None and self.gate.frames:
+            values.append(("frames without torques: filter settling", str(self.gate.unsettled)))
+            values += [(f"frames without torques: {c} bridged too long", str(n))
+                       for c, n in self.gate.bridged.items()]
+            if self.gate.bridged:
+                level = max(level, WARN)
         if self.estimated:
             es = self.estimated_step
             values += [

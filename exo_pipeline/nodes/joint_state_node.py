@@ -53,7 +53,6 @@ from exo_sensors.joint_filter import Estimate
 from exo_sensors.markers import reconstruct
 
 NAME = "exo_joint_state"
-FILTER_SETTLING = "frames before the joint-state filter settled (segment starts; transient)"
 
 
 class JointStateNode(ExoNode):
@@ -181,7 +180,7 @@ class JointStateNode(ExoNode):
         self.publish(est, stamp)
 
     def _filter(self, t: float, z: np.ndarray, restart: str | None) -> Estimate:
-        """The joint-state step; a new segment is logged, settling frames counted."""
+        """The joint-state step; a new segment is logged and counted."""
         step = self.joint_step
         n = len(step.segments)
         est = step.step(t, z, restart)
@@ -192,8 +191,6 @@ class JointStateNode(ExoNode):
             self.get_logger().warning(
                 f"new joint-state filter segment at {seg.start:.3f} s: {seg.reason}"
             )
-        if not step.settled:
-            self.stats.notes[FILTER_SETTLING] += 1
         return est
 
     def on_markers(self, msg: MarkerSet) -> None:

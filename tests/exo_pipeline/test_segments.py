@@ -16,7 +16,7 @@ from exo_msgs_py import topics
 from exo_pipeline.bagio import open_writer, read_bag
 from exo_pipeline.config import load_config
 from exo_pipeline.offline import process_bag
-from exo_pipeline.steps import SETTLE_FACTOR, JointStateStep
+from exo_pipeline.steps import SETTLE_FACTOR, JointStateStep, TorqueGate
 from exo_sensors.joint_filter import FilterSettings
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -55,15 +55,12 @@ def _filterpy_settle_frames(s: FilterSettings, dt: float) -> int:
 @pytest.mark.parametrize("rate", [100.0, 1000.0])
 def test_settling_matches_an_independent_filter(rate: float) -> None:
     s = FilterSettings(method="kalman")
-    step = JointStateStep(s)
-    flags = []
-    for k in range(400):
-        step.step(k / rate, np.zeros(len(COORDINATES)))
-        flags.append(step.settled)
+    step, gate = JointStateStep(s), TorqueGate(s)
+    flags = [gate(step.step(k / rate, np.zeros(len(COORDINATES)))) for k in range(400)]
     expected = _filterpy_settle_frames(s, 1.0 / rate)
     assert flags.index(True) == expected
     assert all(flags[expected:])
-    assert step.settling == expected
+    assert gate.unsettled == gate.frames == expected
 
 
 def test_gap_and_jump_start_segments() -> None:
@@ -126,3 +123,46 @@ def test_stall_longer_than_max_gap_restarts(tmp_path: Path) -> None:
     clean = process_bag(DEMO, cfg, None, show_progress=False)
     peak = np.abs(res.tau[:, JOINT_IDX]).max(axis=0)
     assert np.all(peak <= 1.1 * np.abs(clean.tau[:, JOINT_IDX]).max(axis=0))
+
+
+def _hip_r_missing(src: Path, out: Path, start: float, end: float) -> None:
+    """``src`` with hip_r's position NaN in the measured joint states from start to end."""
+    with open_writer(out) as w:
+        for m in read_bag(src):
+            if m.topic == topics.JOINT_STATES_MEASURED and start <= m.stamp < end:
+                names = list(m.msg.name)
+                pos = np.array(m.msg.position, float)
+                pos[names.index("hip_r")] = np.nan
+                m.msg.position = pos
+            w.write(m.topic, m.msgtype, m.stamp, m.msg, log_t=m.log_ns * 1e-9)
+
+
+@pytest.mark.parametrize("method", ["kalman", "rts"])
+def test_a_long_gap_gives_no_torque_not_an_extrapolated_one(tmp_path: Path, method: str) -> None:
+    """Issue 19's row "hip_r NaN for 1 s": the ankle_l peak was 306 N m (clean 123), from a
+    hip angle extrapolated for a second. Now the frames whose hip angle std passes 2 deg get
+    no torque (NaN, warned about) and the rest keep the clean run's range.
+    """
+    import dataclasses
+
+    cfg = load_config(ROOT / "config" / "demo.yaml")
+    cfg = dataclasses.replace(cfg, filter=dataclasses.replace(cfg.filter, method=method))
+    _hip_r_missing(DEMO, tmp_path / "gap", 4.0, 5.0)
+    clean = process_bag(DEMO, cfg, None, show_progress=False)
+    res = process_bag(tmp_path / "gap", cfg, None, show_progress=False)
+    t = np.array([e.t for e in res.estimates])
+    nan = ~np.isfinite(res.tau).all(axis=1)
+    assert nan.any()
+    settle = _filterpy_settle_frames(cfg.filter, 0.01) * 0.01
+    start = t < t[0] + settle - 1e-9
+    if method == "kalman":  # the causal filter's start-up frames get no torque either
+        assert np.all(nan[start])
+    # else only in the gap, and (causal filter) while hip_r settles again after it
+    late = t[nan & ~start]
+    assert np.all((late >= 4.0) & (late < 5.0 + settle))
+    assert any("frames without torques" in n and "hip_r" in n for n in res.notes)
+    peak = np.nanmax(np.abs(res.tau[:, JOINT_IDX]), axis=0)
+    clean_peak = np.nanmax(np.abs(clean.tau[:, JOINT_IDX]), axis=0)
+    print(method, "clean", clean_peak.round(1))
+    assert np.all(peak <= 1.1 * clean_peak), peak
+    print(method, int(nan.sum()), "frames without torques;", peak.round(1))

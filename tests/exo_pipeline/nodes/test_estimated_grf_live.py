@@ -26,6 +26,7 @@ from exo_pipeline.nodes.base import stamp_seconds  # noqa: E402
 from exo_pipeline.nodes.play import Player, read_raw  # noqa: E402
 from exo_pipeline.nodes.suite import Suite  # noqa: E402
 from exo_pipeline.offline import load_trial, process_trial  # noqa: E402
+from exo_pipeline.steps import TorqueGate  # noqa: E402
 
 from .conftest import by_name, collect  # noqa: E402
 
@@ -83,7 +84,13 @@ def test_live_equals_causal_step(replay):
         assert np.array_equal([stamp_seconds(m.header.stamp) for m in msgs], t_off), topic
     tau = np.array([by_name(m, "effort") for m in got[topics.JOINT_TORQUES]])
     std = np.array([by_name(m, "effort") for m in got[wt.UNCERTAINTY_TOPIC]])
-    assert np.max(np.abs(tau - causal.tau)) < TOL
+    # the causal step's torques, NaN where the node's TorqueGate holds them back (as offline)
+    gate = TorqueGate(replay.cfg.filter)
+    held = np.array([not gate(e) for e in replay.offline.estimates])
+    assert held[:5].all()
+    assert not held[20:].any()
+    expected = np.where(held[:, None], np.nan, causal.tau)
+    np.testing.assert_allclose(tau, expected, rtol=0, atol=TOL)
     assert np.max(np.abs(std - causal.tau_std)) < TOL
     for foot, topic in GRF.items():
         live = np.array(

@@ -86,4 +86,5 @@ def test_torques_over_two_processes(rclpy_context, tmp_path):
     t_off = np.array([e.t for e in offline.estimates])[:FRAMES]
     assert np.array_equal([stamp_seconds(m.header.stamp) for m in got[:FRAMES]], t_off)
     live = np.array([by_name(m, "effort") for m in got[:FRAMES]])
-    assert np.max(np.abs(live - offline.tau[:FRAMES])) < 1e-9
+    # equal to 1e-9, and NaN (no torque while the filter settles) on the same frames
+    np.testing.assert_allclose(live, offline.tau[:FRAMES], rtol=0, atol=1e-9)
