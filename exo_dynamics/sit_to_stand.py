@@ -12,8 +12,9 @@ pieces; the pelvis position follows from the fixed ankles, so q, qd, qdd are ana
   the shanks first rotate further forward then back to vertical.
 
 Ground loads: whatever the floating-base rows of the equations of motion require after the
-seat load, split equally between the feet. Joint torques: Pinocchio RNEA with those loads
-(base residuals vanish to round-off). True phase times follow seed 004's centre-of-mass
+seat load, split equally between the feet. Loads and joint torques come from the whole-body
+Newton-Euler of :mod:`exo_dynamics.reference.whole_body`, not from the RNEA the estimator
+runs (base residuals vanish to round-off). True phase times follow seed 004's centre-of-mass
 definitions (see :mod:`exo_sensors.sit_to_stand`): start of motion, peak forward COM
 velocity, peak upward COM velocity, end of motion.
 """
@@ -25,8 +26,9 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from exo_dynamics.inverse_dynamics import rnea_with_loads
-from exo_dynamics.model import BASE, Biped
+from exo_dynamics.model import Biped
+from exo_dynamics.reference.whole_body import PlanarLoad, balancing_wrench, generalized_forces
+from exo_dynamics.synthetic import whole_body
 
 G = 9.81
 
@@ -156,26 +158,20 @@ def sample(biped: Biped, p: StsProfile | None = None, rate: float = 200.0) -> St
     qs, vs, accs = coordinates(biped, p, t)
     seat = seat_force(biped, p, t)
     model, data = biped.model, biped.data
-    base = [biped.idx[c] for c in BASE]
-    pelvis = model.getJointId("pelvis_tilt")
-    feet = [biped.foot_joint["foot_r"], biped.foot_joint["foot_l"]]
+    wb = whole_body(biped)
     n = t.size
     tau = np.empty((n, 9))
     ff, cop, com, vcom = (np.empty((n, 3)) for _ in range(4))
     for i in range(n):
-        q, v, a = biped.to_pin(qs[i]), biped.to_pin(vs[i]), biped.to_pin(accs[i])
-        pin.forwardKinematics(model, data, q)
-        hip = data.oMi[pelvis].translation.copy()
-        f_seat = np.array([0.0, 0.0, seat[i]])
-        seat_w = np.concatenate([f_seat, np.cross(hip, f_seat)])
-        res = rnea_with_loads(biped, q, v, a, {"seat": seat_w})
-        pin.computeJointJacobians(model, data, q)
-        jac = pin.getJointJacobian(model, data, feet[0], pin.ReferenceFrame.WORLD)
-        fx, fz, my = np.linalg.solve(jac[np.ix_([0, 2, 4], base)].T, res[base])
-        # planar wrench at the world origin: (fx, 0, fz) and moment my about y
+        q, v = biped.to_pin(qs[i]), biped.to_pin(vs[i])
+        seat_load = PlanarLoad(np.array([0.0, seat[i]]), qs[i, :2])  # under the hips
+        fx, fz, m_y = balancing_wrench(wb, qs[i], vs[i], accs[i], seat_load)
+        # planar wrench at the world origin (moment about -y), half on each foot
+        half = PlanarLoad(0.5 * np.array([fx, fz]), np.zeros(2), 0.5 * m_y)
+        tau[i] = generalized_forces(wb, qs[i], vs[i], accs[i],
+                                    {"foot_r": half, "foot_l": half}, seat_load)
+        my = -m_y  # about world +y
         foot_w = 0.5 * np.array([fx, 0.0, fz, 0.0, my, 0.0])
-        loads = {"seat": seat_w, "foot_r": foot_w, "foot_l": foot_w}
-        tau[i] = biped.from_pin(rnea_with_loads(biped, q, v, a, loads))
         ff[i] = foot_w[:3]
         cop[i] = [-my / fz if fz else np.nan, 0.0, 0.0]
         pin.centerOfMass(model, data, q, v)

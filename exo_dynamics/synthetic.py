@@ -6,8 +6,10 @@ belt speed, both as periodic Fourier series (so q, qd, qdd are analytic). The to
 wrench is then whatever the floating-base rows of the equations of motion require; in single
 support it acts on the stance foot, in double support its force is split by a smooth ramp
 (smoothstep from the leading heel strike to the trailing toe-off) and both centres of pressure
-are shifted together so that the moment balances. Joint torques follow from RNEA with those
-loads, so the base residuals are zero to round-off and the truth is exact for this model.
+are shifted together so that the moment balances. The balancing wrench and the joint torques
+come from the whole-body Newton-Euler of :mod:`exo_dynamics.reference.whole_body`, not from
+the RNEA the estimator runs, so a bug in the estimator's dynamics cannot also be in the
+truth; the base residuals are zero to round-off and the truth is exact for this model.
 """
 
 from __future__ import annotations
@@ -19,8 +21,14 @@ import pinocchio as pin
 
 from exo_dynamics.contact import FootLoad
 from exo_dynamics.gait_reference import GaitPattern, fourier_eval, fourier_fit
-from exo_dynamics.inverse_dynamics import rnea_with_loads
 from exo_dynamics.model import BASE, FEET, JOINTS, Biped
+from exo_dynamics.reference.chain import Body, body_from_vec
+from exo_dynamics.reference.whole_body import (
+    PlanarLoad,
+    WholeBody,
+    balancing_wrench,
+    generalized_forces,
+)
 
 _LEG_OF = {"foot_r": "r", "foot_l": "l"}
 
@@ -160,24 +168,41 @@ def _rolling_cop(
 def _model_cop(biped: Biped, kin: TrialKinematics, t: np.ndarray) -> np.ndarray:
     qs, vs, accs = (kin.coordinates(t, d) for d in (0, 1, 2))
     cop = np.empty(t.size)
+    wb = whole_body(biped)
     for i in range(t.size):
-        _, fz, my = _base_wrench(
-            biped, biped.to_pin(qs[i]), biped.to_pin(vs[i]), biped.to_pin(accs[i])
-        )
-        cop[i] = -my / fz
+        _, fz, m = balancing_wrench(wb, qs[i], vs[i], accs[i])
+        cop[i] = m / fz
     return cop
 
 
-def _base_wrench(biped: Biped, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
-    """Planar ground wrench (Fx, Fz, My about the world origin) that balances the base rows."""
-    tau = rnea_with_loads(biped, q, v, a, {})
-    base = [biped.idx[c] for c in BASE]
-    jid = biped.foot_joint["foot_r"]
-    pin.computeJointJacobians(biped.model, biped.data, q)
-    jac = pin.getJointJacobian(biped.model, biped.data, jid, pin.ReferenceFrame.WORLD)
-    rows = [0, 2, 4]  # linear x, linear z, angular y of a spatial force
-    sub = jac[np.ix_(rows, base)].T  # base generalized force per (Fx, Fz, My)
-    return np.linalg.solve(sub, tau[base])
+def whole_body(biped: Biped) -> WholeBody:
+    """The reference formulation's bodies, read from the model's inertias and joint
+    placements (the parameters, not the algorithms; see :mod:`exo_dynamics.reference`).
+    """
+    m = biped.model
+
+    def body(joint: str, length_from: str | None = None) -> Body:
+        inertia = m.inertias[m.getJointId(joint)]
+        lever = inertia.lever
+        length = 0.0
+        if length_from is not None:
+            length = -float(m.jointPlacements[m.getJointId(length_from)].translation[2])
+        return body_from_vec(inertia.mass, (lever[0], lever[2]), float(inertia.inertia[1, 1]),
+                             length)
+
+    leg = {"thigh": body("hip_r", "knee_r"), "shank": body("knee_r", "ankle_r"),
+           "foot": body("ankle_r")}
+    return WholeBody(body("pelvis_tilt"), leg)
+
+
+def _base_wrench(biped: Biped, q: np.ndarray, v: np.ndarray, a: np.ndarray,
+                 wb: WholeBody | None = None) -> np.ndarray:
+    """Planar ground wrench (Fx, Fz, My about the world origin and world +y) that balances
+    the base rows; ``q, v, a`` in Pinocchio order.
+    """
+    wb = wb or whole_body(biped)
+    fx, fz, m = balancing_wrench(wb, biped.from_pin(q), biped.from_pin(v), biped.from_pin(a))
+    return np.array([fx, fz, -m])  # the reference's moments are about -y
 
 
 def ground_loads(
@@ -188,12 +213,13 @@ def ground_loads(
     v: np.ndarray,
     a: np.ndarray,
     feet_x: dict[str, tuple[float, float]],
+    wb: WholeBody | None = None,
 ) -> dict[str, FootLoad]:
     """Split the balancing ground wrench between the feet in contact at time ``t``.
 
     ``q, v, a`` are in Pinocchio order; ``feet_x`` maps a foot to its (heel x, toe x).
     """
-    fx, fz, my = _base_wrench(biped, q, v, a)
+    fx, fz, my = _base_wrench(biped, q, v, a, wb)
     tt = np.array([t])
     share = {f: float(stance_share(pattern, tt, _LEG_OF[f])[0]) for f in FEET}
     in_contact = [f for f in FEET if share[f] > 0.0]
@@ -239,6 +265,7 @@ def sample_trial(biped: Biped, kin: TrialKinematics, times: np.ndarray) -> list[
     qs, vs, accs = (kin.coordinates(times, d) for d in (0, 1, 2))
     out = []
     model, data = biped.model, biped.data
+    wb = whole_body(biped)
     for i, t in enumerate(times):
         q, v, a = biped.to_pin(qs[i]), biped.to_pin(vs[i]), biped.to_pin(accs[i])
         pin.framesForwardKinematics(model, data, q)
@@ -249,10 +276,11 @@ def sample_trial(biped: Biped, kin: TrialKinematics, times: np.ndarray) -> list[
             )
             for f in FEET
         }
-        loads = ground_loads(biped, kin.pattern, float(t), q, v, a, feet_x)
+        loads = ground_loads(biped, kin.pattern, float(t), q, v, a, feet_x, wb)
         for f, ld in list(loads.items()):
             y = float(data.oMf[biped.frame[f"sole_{_LEG_OF[f]}"]].translation[1])
             loads[f] = FootLoad(ld.force, np.array([ld.cop[0], y, 0.0]))
-        tau = rnea_with_loads(biped, q, v, a, {f: ld.wrench for f, ld in loads.items()})
-        out.append(TrialSample(float(t), qs[i], vs[i], accs[i], biped.from_pin(tau), loads))
+        planar = {f: PlanarLoad(ld.force[[0, 2]], ld.cop[[0, 2]]) for f, ld in loads.items()}
+        tau = generalized_forces(wb, qs[i], vs[i], accs[i], planar)
+        out.append(TrialSample(float(t), qs[i], vs[i], accs[i], tau, loads))
     return out

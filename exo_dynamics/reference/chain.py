@@ -11,6 +11,7 @@ Moments in the plane are scalars about -y: ``cross2(r, f) = r_x f_z - r_z f_x``.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -28,12 +29,12 @@ class ReferenceModelError(ValueError):
 
 def u(phi: float) -> Vec:
     """Unit vector down a segment at absolute angle ``phi``: (sin phi, -cos phi)."""
-    return np.array([np.sin(phi), -np.cos(phi)])
+    return np.array([math.sin(phi), -math.cos(phi)])
 
 
 def n(phi: float) -> Vec:
     """Derivative of :func:`u` with respect to ``phi``: (cos phi, sin phi)."""
-    return np.array([np.cos(phi), np.sin(phi)])
+    return np.array([math.cos(phi), math.sin(phi)])
 
 
 def rot(phi: float) -> NDArray[np.float64]:
@@ -44,7 +45,6 @@ def rot(phi: float) -> NDArray[np.float64]:
 
 def cross2(r: ArrayLike, f: ArrayLike) -> float:
     """Planar moment about -y of force ``f`` applied at arm ``r`` (both (x, z))."""
-    r, f = np.asarray(r, dtype=float), np.asarray(f, dtype=float)
     return float(r[0] * f[1] - r[1] * f[0])
 
 

@@ -100,3 +100,35 @@ def test_mount_config_is_validated():
     again = Mount.from_config("foot_l", m.to_config())
     assert np.allclose(again.rotation, m.rotation)
     assert np.allclose(again.position, m.position)
+
+
+def test_model_agrees_with_the_finite_difference_oracle(biped, model):
+    """The synthetic IMUs (``imu_sim``: central differences of forward-kinematics poses, no
+    use of this model) and the model's analytic readings on the clean 5 km/h walk agree to
+    the differences' truncation error, which shrinks as h^2 (so it is truncation, not a
+    modelling difference): h^2/12 |p''''| with |p''''| below 1e5 m/s^4 gives 1e-3 m/s^2 at
+    h = 0.25 ms, and the same bound in rad/s for the gyro's log-map difference. A missing
+    term in either (omega x v is up to several m/s^2 here) is far outside.
+    """
+    from exo_dynamics.gait_reference import normal_gait
+    from exo_dynamics.synthetic import treadmill_kinematics
+    from exo_sensors.imu_sim import ImuNoise, simulate_imus
+
+    kin = treadmill_kinematics(biped, normal_gait(5.0, 1.78))
+    mounts = default_mounts(biped, list(SEGMENT_JOINT))
+    exact = ImuNoise(0.0, 0.0, 0.0, 0.0, 0.0)
+    errs = []
+    for h in (2.5e-4, 5e-4):
+        st = simulate_imus(biped, kin, mounts, 2.0, 100.0, exact, step=h)
+        q, qd, qdd = (kin.coordinates(st.t, d) for d in range(3))
+        pred = [model.measure(q[k], qd[k], qdd[k]) for k in range(st.t.size)]
+        gyro, accel = np.array([p.gyro for p in pred]), np.array([p.accel for p in pred])
+        errs.append((np.abs(st.accel - accel).max(), np.abs(st.gyro - gyro).max()))
+        quat = np.array([model.orientation(q[k]) for k in range(st.t.size)])
+        same = np.abs(np.abs(np.sum(quat * st.orientation, axis=-1)) - 1.0)  # q and -q alike
+        assert same.max() < 1e-12
+    (a1, g1), (a2, g2) = errs
+    assert a1 < 1e-3, errs
+    assert g1 < 1e-3, errs
+    assert 3.0 < a2 / a1 < 5.0, errs  # second order: the ratio is 4
+    assert 3.0 < g2 / g1 < 5.0, errs
