@@ -159,8 +159,11 @@ def write_wrench(
     moment: np.ndarray,
     noise_n: float,
     rng: np.random.Generator,
+    log_t: float | None = None,
 ) -> None:
-    """One plate sample, with force noise ``noise_n`` (N; moment noise 0.05 m times it)."""
+    """One plate sample, with force noise ``noise_n`` (N; moment noise 0.05 m times it);
+    ``log_t``: when it arrived (bag time; default its stamp).
+    """
     if noise_n > 0:
         force = force + rng.normal(0.0, noise_n, 3)
         moment = moment + rng.normal(0.0, 0.05 * noise_n, 3)
@@ -169,4 +172,4 @@ def write_wrench(
     f, m = msg.wrench.force, msg.wrench.torque
     f.x, f.y, f.z = (float(v) for v in force)
     m.x, m.y, m.z = (float(v) for v in moment)
-    w.write(topics.forceplate_wrench(name), WRENCH, t, msg)
+    w.write(topics.forceplate_wrench(name), WRENCH, t, msg, log_t)
