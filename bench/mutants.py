@@ -40,7 +40,8 @@ MUTANTS = (
         "exo_dynamics/inverse_dynamics.py",
         "fext[jid] = data.oMi[jid].actInv(pin.Force(w[:3], w[3:]))",
         "fext[jid] = data.oMi[jid].actInv(pin.Force(w[:3], -w[3:]))",
-        ("tests/exo_pipeline/test_offline.py", "tests/exo_dynamics/test_inverse_dynamics.py",
+        ("tests/exo_pipeline/test_offline.py", "tests/exo_pipeline/test_synth_sts.py",
+         "tests/exo_dynamics/test_inverse_dynamics.py",
          "tests/validation/test_opensim_subject01.py"),
     ),
     Mutant(
@@ -48,7 +49,8 @@ MUTANTS = (
         "exo_pipeline/nodes/inverse_dynamics_node.py",
         "if not buf.ready(t) and now - self._last_plate_rx[name] < self.plate_timeout:",
         "if False:",
-        ("tests/exo_pipeline/nodes/test_offline_equals_live.py",
+        ("tests/exo_pipeline/nodes/test_offline_equals_live_plates.py",
+         "tests/exo_pipeline/nodes/test_offline_equals_live.py",
          "tests/exo_pipeline/nodes/test_nodes.py"),
     ),
     Mutant(

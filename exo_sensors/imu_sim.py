@@ -86,20 +86,34 @@ DEFAULT_TISSUE = {"shank": SoftTissue(5.0, 0.3, 10.0), "thigh": SoftTissue(3.0, 
 
 
 @dataclass(frozen=True)
-class HardWalk:
-    """What makes a synthetic walk harder (all zero: the clean generator).
+class MountErrors:
+    """How far the true mountings are from the ones the estimator is told.
 
-    ``tissue``: soft-tissue oscillation per segment kind (``shank``, ``thigh``, ``foot``,
-    ``pelvis``); ``mount_deg``: std of the unknown rotation of each sensor about its
-    segment's sagittal axis (how it sits on the limb); ``misalign_deg``: std of a further
-    rotation about a random axis (sensor axes out of the sagittal plane); ``mount_mm``: std
-    of the position error per axis.
+    ``mount_deg``: std of each sensor's rotation about its segment's sagittal axis (how it
+    sits on the limb); ``misalign_deg``: std of a further rotation about a random axis
+    (sensor axes out of the sagittal plane); ``mount_mm``: std of the position error per axis.
     """
 
-    tissue: Mapping[str, SoftTissue] = field(default_factory=lambda: dict(DEFAULT_TISSUE))
     mount_deg: float = 5.0
     misalign_deg: float = 2.0
     mount_mm: float = 10.0
+
+
+@dataclass(frozen=True)
+class HardWalk:
+    """What makes a synthetic walk harder; see :meth:`apply`. The clean generator is
+    :func:`simulate_imus` without ``tissue``, on the trial's own kinematics and mountings.
+    """
+
+    tissue: Mapping[str, SoftTissue] = field(default_factory=lambda: dict(DEFAULT_TISSUE))
+    mounts: MountErrors = field(default_factory=MountErrors)
+    sway_mm: tuple[float, float] = (20.0, 5.0)  # pelvis fore-aft, vertical
+
+    def apply(self, kin: Kinematics, nominal: Mapping[str, Mount],
+              rng: np.random.Generator) -> tuple[SwayedKinematics, dict[str, Mount]]:
+        """The harder trial: swayed kinematics and the true (perturbed) mountings."""
+        swayed = SwayedKinematics(kin, *self.sway_mm)
+        return swayed, perturb_mounts(nominal, self.mounts, rng)
 
 
 @dataclass(frozen=True)
@@ -113,7 +127,6 @@ class ImuStreams:
     orientation: np.ndarray
     gyro_bias: np.ndarray  # (S, 3) drawn biases, for reference
     accel_bias: np.ndarray
-    mounts: dict[str, Mount] = field(default_factory=dict)  # true mountings (hard walk)
 
 
 @dataclass(frozen=True)
@@ -142,6 +155,8 @@ class SwayedKinematics:
         t = np.atleast_1d(np.asarray(t, dtype=float))
         out = self.base.coordinates(t, deriv).copy()
         for col, amp, hz in ((0, self.x_mm, self.x_hz), (1, self.z_mm, self.z_hz)):
+            if amp == 0.0:
+                continue
             w = 2 * np.pi * hz
             out[:, col] += 1e-3 * amp * w**deriv * np.sin(w * t + deriv * np.pi / 2)
         return out
@@ -183,25 +198,26 @@ def _rot_y(angle: float) -> np.ndarray:
     return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
 
 
-def perturb_mounts(mounts: Mapping[str, Mount], hard: HardWalk,
+def perturb_mounts(mounts: Mapping[str, Mount], errors: MountErrors,
                    rng: np.random.Generator) -> dict[str, Mount]:
     """The true mountings: each nominal one turned about its segment's y axis by a draw of
     ``mount_deg``, then about a random axis by ``misalign_deg``, and moved by ``mount_mm``.
     """
     out = {}
     for seg, m in mounts.items():
-        turn = _rot_y(rng.normal(0.0, np.deg2rad(hard.mount_deg)))
-        mis = pin.exp3(rng.normal(0.0, np.deg2rad(hard.misalign_deg) / np.sqrt(3.0), 3))
-        pos = np.asarray(m.position, float) + rng.normal(0.0, 1e-3 * hard.mount_mm, 3)
+        turn = _rot_y(rng.normal(0.0, np.deg2rad(errors.mount_deg)))
+        mis = pin.exp3(rng.normal(0.0, np.deg2rad(errors.misalign_deg) / np.sqrt(3.0), 3))
+        pos = np.asarray(m.position, float) + rng.normal(0.0, 1e-3 * errors.mount_mm, 3)
         out[seg] = Mount(seg, turn @ mis @ np.asarray(m.rotation, float), pos)
     return out
 
 
 def sensor_poses(biped: Biped, kin: Kinematics, mounts: Mapping[str, Mount], t: np.ndarray,
-                 hard: HardWalk | None = None,
+                 tissue: Mapping[str, SoftTissue] | None = None,
                  phases: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """World positions (T, S, 3) and rotations (T, S, 3, 3) of the sensors at ``t`` from
-    forward kinematics (segment placements only) and, with ``hard``, soft-tissue motion.
+    forward kinematics (segment placements only) and, with ``tissue`` (segment kind ->
+    oscillation), soft-tissue motion with phases ``phases`` (one per sensor).
     """
     model, data = biped.model, biped.data
     qs = kin.coordinates(t)
@@ -212,10 +228,10 @@ def sensor_poses(biped: Biped, kin: Kinematics, mounts: Mapping[str, Mount], t: 
         m = mounts[seg]
         rot = np.repeat(np.asarray(m.rotation, float)[None], t.size, axis=0)
         pos = np.repeat(np.asarray(m.position, float)[None], t.size, axis=0)
-        tissue = (hard.tissue.get(_kind(seg)) if hard else None)
-        if tissue is not None and seg != "pelvis":
+        osc = tissue.get(_kind(seg)) if tissue else None
+        if osc is not None and seg != "pelvis":
             env = stance_envelope(kin.pattern, t, seg[-1])
-            disp, ang = _tissue_motion(tissue, env, t, 0.0 if phases is None else phases[i])
+            disp, ang = _tissue_motion(osc, env, t, 0.0 if phases is None else phases[i])
             pos = pos + disp
             rot = np.array([_rot_y(a) @ r for a, r in zip(ang, rot, strict=True)])
         local.append((rot, pos))
@@ -239,16 +255,16 @@ def simulate_imus(
     rate: float = 200.0,
     noise: ImuNoise | None = None,
     rng: np.random.Generator | None = None,
-    hard: HardWalk | None = None,
+    tissue: Mapping[str, SoftTissue] | None = None,
     step: float = STEP,
 ) -> ImuStreams:
     """Readings of ``mounts`` over ``duration`` s at ``rate`` Hz (100-1000) from finite
     differences of the sensor poses of ``kin``, with ``noise`` (default :class:`ImuNoise`;
-    ``ImuNoise(0, 0, 0, 0, 0)`` gives exact readings). With ``hard`` the sensors sit at
-    perturbed mountings (returned in ``mounts`` of the result; ``mounts`` given here are the
-    nominal ones) and carry soft-tissue motion. The noise draws come first, so a clean and
-    a hard simulation with the same ``rng`` share their noise. ``step``: the
-    finite-difference step h (s).
+    ``ImuNoise(0, 0, 0, 0, 0)`` gives exact readings). ``mounts`` are where the sensors
+    truly sit (for a harder walk, :meth:`HardWalk.apply`'s); ``tissue``: soft-tissue
+    oscillation per segment kind (e.g. :data:`DEFAULT_TISSUE`; its phases are drawn after the
+    noise, so a clean and a soft-tissue simulation with the same seed share their noise).
+    ``step``: the finite-difference step h (s).
     """
     if not MIN_RATE <= rate <= MAX_RATE:
         raise ImuSimError(f"IMU rate {rate} Hz outside {MIN_RATE:.0f}-{MAX_RATE:.0f} Hz")
@@ -260,14 +276,10 @@ def simulate_imus(
     ab = rng.normal(0.0, noise.accel_bias_std, (n_s, 3))
     gyro_noise = rng.normal(0.0, noise.gyro_std, (t.size, n_s, 3))
     accel_noise = rng.normal(0.0, noise.accel_std, (t.size, n_s, 3))
-    true_mounts = dict(mounts)
-    phases = None
-    if hard is not None:
-        true_mounts = perturb_mounts(mounts, hard, rng)
-        phases = rng.uniform(0.0, 2 * np.pi, n_s)
+    phases = rng.uniform(0.0, 2 * np.pi, n_s) if tissue else None
     h = step
     pos, rot = (np.stack(x) for x in zip(
-        *(sensor_poses(biped, kin, true_mounts, t + d, hard, phases) for d in (-h, 0.0, h)),
+        *(sensor_poses(biped, kin, mounts, t + d, tissue, phases) for d in (-h, 0.0, h)),
         strict=True))
     acc_world = (pos[2] - 2.0 * pos[1] + pos[0]) / h**2 + np.array([0.0, 0.0, GRAVITY])
     accel = np.einsum("tsji,tsj->tsi", rot[1], acc_world)
@@ -281,7 +293,7 @@ def simulate_imus(
     accel += ab + accel_noise
     if noise.orientation_deg > 0:
         quat = _perturb(quat, np.deg2rad(noise.orientation_deg), rng)
-    return ImuStreams(t, tuple(mounts), gyro, accel, quat, gb, ab, true_mounts)
+    return ImuStreams(t, tuple(mounts), gyro, accel, quat, gb, ab)
 
 
 def _perturb(quat: np.ndarray, std: float, rng: np.random.Generator) -> np.ndarray:
