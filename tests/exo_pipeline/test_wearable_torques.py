@@ -176,66 +176,33 @@ def test_rmse_table(speed: float) -> None:
         if rule == "ren" and not live:
             cells = "  ".join(f"{v:9.3f}" for v in plate.values())
             print(f"{'':9}{path:>5} {'plates':<12}" + cells)
-    for key, bounds in BOUNDS[speed].items():
+    for (path, name), bounds in CLAIMS.items():
         for phase, bound in bounds.items():
-            assert out[key][phase] < bound, (key, phase, out[key][phase])
+            assert out[path, name][phase] < bound, (path, name, phase, out[path, name][phase])
 
 
-# Justification: single support has no assumption, so its error is the kinematic error
-# alone. In double support the truth is a smoothstep vertical share with each foot's force
-# directed from its centre of pressure to the centre of mass: the estimator's default "vpp"
-# makes the same assumption (chosen because it fits OpenSim's real subject01 best, see
-# tests/validation), so its double-support error here is only the contact timing and the
-# COP placement; the synthetic does not validate the rule itself. Ren's STA rows measure
-# the disagreement between the two rules.
-# Bounds: the measured values (seeded noise, deterministic) plus about 25 %.
-# (N m/kg: all, stance, swing, single, double)
-# IMU: seven IMUs with noise and bias (seeded), chain EKF; "live": the causal contact plan.
-_MEASURED = {
-    3.0: {
-        ("imu_rts", "vpp"): (0.045, 0.057, 0.003, 0.042, 0.052),
-        ("imu_rts", "ren"): (0.349, 0.437, 0.008, 0.043, 0.661),
-        ("true", "vpp"): (0.016, 0.020, 0.000, 0.000, 0.030),
-        ("rts", "vpp"): (0.262, 0.323, 0.074, 0.280, 0.208),
-        ("imu", "vpp"): (0.071, 0.089, 0.003, 0.071, 0.072),
-        ("imu", "vpp live"): (0.082, 0.103, 0.003, 0.071, 0.107),
-        ("true", "ren"): (0.299, 0.375, 0.006, 0.006, 0.570),
-        ("rts", "ren"): (0.501, 0.625, 0.075, 0.280, 0.839),
-        ("imu", "ren"): (0.377, 0.472, 0.005, 0.071, 0.709),
-        ("imu", "ren live"): (0.367, 0.460, 0.005, 0.071, 0.690),
-    },
-    5.0: {
-        ("imu_rts", "vpp"): (0.046, 0.058, 0.002, 0.043, 0.054),
-        ("imu_rts", "ren"): (0.471, 0.598, 0.003, 0.043, 0.958),
-        ("true", "vpp"): (0.016, 0.020, 0.000, 0.000, 0.032),
-        ("rts", "vpp"): (0.305, 0.380, 0.095, 0.324, 0.235),
-        ("imu", "vpp"): (0.074, 0.094, 0.002, 0.069, 0.088),
-        ("imu", "vpp live"): (0.075, 0.095, 0.002, 0.069, 0.090),
-        ("true", "ren"): (0.438, 0.557, 0.002, 0.002, 0.895),
-        ("rts", "ren"): (0.560, 0.707, 0.095, 0.324, 0.986),
-        ("imu", "ren"): (0.503, 0.639, 0.003, 0.069, 1.019),
-        ("imu", "ren live"): (0.502, 0.637, 0.003, 0.069, 1.017),
-    },
-    7.0: {
-        ("imu_rts", "vpp"): (0.050, 0.065, 0.002, 0.044, 0.070),
-        ("imu_rts", "ren"): (0.645, 0.834, 0.002, 0.044, 1.454),
-        ("true", "vpp"): (0.026, 0.033, 0.000, 0.000, 0.059),
-        ("rts", "vpp"): (0.317, 0.400, 0.108, 0.322, 0.294),
-        ("imu", "vpp"): (0.061, 0.079, 0.002, 0.057, 0.074),
-        ("imu", "vpp live"): (0.061, 0.079, 0.002, 0.057, 0.074),
-        ("true", "ren"): (0.623, 0.806, 0.000, 0.000, 1.408),
-        ("rts", "ren"): (0.693, 0.891, 0.112, 0.323, 1.421),
-        ("imu", "ren"): (0.636, 0.822, 0.002, 0.057, 1.431),
-        ("imu", "ren live"): (0.636, 0.822, 0.002, 0.057, 1.432),
-    },
-}
-_PHASES = ("all", "stance", "swing", "single", "double")
-BOUNDS = {
-    speed: {
-        key: {p: 1.25 * v + 0.01 for p, v in zip(_PHASES, vals, strict=True)}
-        for key, vals in m.items()
-    }
-    for speed, m in _MEASURED.items()
+# Only bounds with a reason are asserted; every other row is printed for the report.
+# * Exact kinematics ("true"): single support needs no assumption and swing no ground
+#   reaction, so both are exact where the detected contact plan agrees with the truth
+#   (test_single_support_exact_with_true_kinematics); frames next to a contact change are
+#   off by the plan's timing. In double support the truth is a smoothstep vertical share
+#   with each foot's force directed from its centre of pressure to the centre of mass: the
+#   default "vpp" makes the same assumption (chosen because it fits OpenSim's real
+#   subject01 best, see tests/validation), so its error there is only the contact timing
+#   and the COP placement, and the synthetic does not validate the rule itself. Ren's STA
+#   rows measure the disagreement between the two rules: reported, not bounded. Exact
+#   kinematics with the rule the truth shares must meet the goal below in every phase, or
+#   the sensor paths would have no room left.
+# * Seven IMUs through the chain EKF and its RTS pass ("imu_rts", the offline path): the
+#   goal of issue 8, 0.08 N m/kg at hip and knee, in every phase and at every speed.
+# * The causal IMU path and the noisy-angle path ("rts": 0.5 deg / 1 mm through the RTS
+#   smoother, twice differentiated) have no stated requirement here: printed only (the
+#   per-joint goal check below states which of them meets the goal at 5 km/h).
+GOAL = 0.08  # N m/kg, issue 8
+_ALL_PHASES = ("all", "stance", "swing", "single", "double")
+CLAIMS = {
+    ("true", "vpp"): dict.fromkeys(_ALL_PHASES, GOAL),
+    ("imu_rts", "vpp"): dict.fromkeys(_ALL_PHASES, GOAL),
 }
 
 
@@ -392,12 +359,11 @@ def test_imu_bag_source_agnostic() -> None:
     row = (rmse_per_kg(err, m_all), rmse_per_kg(err, m_ss))
     print(f"\nIMU 5 km/h: hip/knee RMSE all {row[0]:.3f}, single {row[1]:.3f} N m/kg; "
           f"total Fz RMSE {fz_err:.1f} N")
-    # measured with the default split 0.058 overall and 0.060 in single support (Ren's STA:
-    # 0.55 overall), total Fz 3.2 N: the fixed bag gives fixed figures, bounds about 30 %
-    # above; the synthetic shares the vpp assumption (see _MEASURED), so this is the
-    # kinematic and timing error, not a validation of the split.
-    assert row[0] < 0.075
-    assert row[1] < 0.08
+    # hip/knee: issue 8's goal (GOAL); the synthetic shares the vpp assumption (see CLAIMS),
+    # so this is the kinematic and timing error, not a validation of the split. Total Fz:
+    # 5 N (under 1 % of body weight) was set above a previous run's 3.2 N, not derived.
+    assert row[0] < GOAL
+    assert row[1] < GOAL
     assert fz_err < 5.0
 
 

@@ -30,6 +30,9 @@ SPEEDS = (3.0, 5.0, 7.0)
 DURATION = 60.0
 RATE = 200.0
 WINDOW = 0.15  # s: a detection farther than this from every true event is "extra"
+PLATE_NOISE = 2.0  # N, white noise on the plates' Fz
+ON, OFF = 20.0, 10.0  # N, the plate detector's default thresholds
+FLOOR = 4.0 * PLATE_NOISE  # N, refine_plate_events' floor: 4 sd of the unloaded noise
 
 
 @cache
@@ -119,7 +122,7 @@ def all_sources(speed: float) -> dict[str, dict[str, list]]:
     off = gyro_offsets()
     out: dict[str, dict[str, list]] = {}
     for leg in ge.LEGS:
-        fz = w["fz"][leg] + rng.normal(0.0, 2.0, w["t"].size)
+        fz = w["fz"][leg] + rng.normal(0.0, PLATE_NOISE, w["t"].size)
         plate = ge.detect_plate_events(w["t"], fz, leg)
         gyro = noisy_gyro(w, leg, 2)
         out.setdefault("plate 20/10 N", {})[leg] = plate
@@ -130,16 +133,45 @@ def all_sources(speed: float) -> dict[str, dict[str, list]]:
     return out
 
 
+def load_delay(w: dict, force: float, kind: str) -> float:
+    """Time (ms) from a true heel strike until the true Fz reaches ``force`` (or, for toe off,
+    from its last crossing of ``force`` until toe off, negative), the worst over the right leg's
+    strides: the generator's load ramp, read from the truth.
+    """
+    t, fz = w["t"], w["fz"]["right"]
+    out = []
+    for x in w["truth"]["right"][kind]:
+        # from the last unloaded sample before the strike (first after the toe off) on
+        if kind == ge.HEEL_STRIKE:
+            sel = (t > x - 1.0 / RATE) & (t < x + 0.2)
+            tt, ff = t[sel], fz[sel]
+        else:
+            sel = (t > x - 0.2) & (t < x + 1.0 / RATE)
+            tt, ff = t[sel][::-1], fz[sel][::-1]
+        k = int(np.argmax(ff >= force))
+        assert k > 0
+        out.append(np.interp(force, ff[k - 1 : k + 1], tt[k - 1 : k + 1]) - x)
+    arr = 1e3 * np.array(out)
+    return float(arr.max() if kind == ge.HEEL_STRIKE else arr.min())
+
+
+def plate_bounds(w: dict, level: float, kind: str) -> tuple[float, float, float]:
+    """(mean low, mean high, max |error|) in ms for a plate detector whose event is the
+    interpolated crossing of ``level`` N by the noisy Fz. The crossing happens where the true
+    force plus the noise reaches ``level``: the mean (over about 50 strides, noise
+    symmetric) lies between the true force's crossings of ``level`` -/+ 2 noise sd, and no
+    event farther than its crossing of ``level`` + 4 sd (a 1-in-30,000 excursion).
+    """
+    lo = load_delay(w, max(level - 2 * PLATE_NOISE, 1.0), kind)
+    hi = load_delay(w, level + 2 * PLATE_NOISE, kind)
+    worst = abs(load_delay(w, level + 4 * PLATE_NOISE, kind))
+    return (lo, hi, worst) if kind == ge.HEEL_STRIKE else (hi, lo, worst)
+
+
 # (mean low, mean high, max) in ms per source and event; see the module docstring of
-# exo_sensors.gait_events and docs/gait_sizing_seeds.md for why each bias exists.
+# exo_sensors.gait_events and docs/gait_sizing_seeds.md for why each bias exists. The plate
+# rows come from the generator's load ramp and the noise level (plate_bounds, per speed).
 BOUNDS = {
-    # the smoothstep load ramp needs 9-21 ms to reach 20 N (slowest at 3 km/h)
-    ("plate 20/10 N", ge.HEEL_STRIKE): (0.0, 25.0, 30.0),
-    ("plate 20/10 N", ge.TOE_OFF): (-18.0, 0.0, 22.0),
-    # the floor (median + 4 sd of the 2 N noise, about 8 N) is reached 6-14 ms after the
-    # first touch on the smooth (quadratic-onset) ramp; a real impact rises far faster
-    ("plate refined", ge.HEEL_STRIKE): (0.0, 15.0, 18.0),
-    ("plate refined", ge.TOE_OFF): (-15.0, 0.0, 18.0),
     # published zero-crossing rules: IC early (Catalfamo 2010: about -25 ms), FO late (<75)
     ("gyro raw", ge.HEEL_STRIKE): (-30.0, -10.0, 30.0),
     ("gyro raw", ge.TOE_OFF): (40.0, 90.0, 95.0),
@@ -149,6 +181,10 @@ BOUNDS = {
     # Zeni et al. (2008): heel strike early (the heel is most forward just before contact)
     ("kinematics", ge.HEEL_STRIKE): (-35.0, -15.0, 45.0),
     ("kinematics", ge.TOE_OFF): (-10.0, 0.0, 20.0),
+}
+PLATE_LEVELS = {  # source -> the force level its events cross (heel strike, toe off)
+    "plate 20/10 N": {ge.HEEL_STRIKE: ON, ge.TOE_OFF: OFF},
+    "plate refined": {ge.HEEL_STRIKE: FLOOR, ge.TOE_OFF: FLOOR},
 }
 
 
@@ -165,7 +201,10 @@ def test_timing_errors_and_counts(speed: float) -> None:
                     f"   {leg:<6}{source:<17}{kind:<12}{s['mean']:8.1f}{s['max']:8.1f}"
                     f"{s['missed']:6d}{s['extra']:6d}  {s['latency']:6.1f} / {s['latency_max']:.1f}"
                 )
-                lo, hi, mx = BOUNDS[(source, kind)]
+                if source in PLATE_LEVELS:
+                    lo, hi, mx = plate_bounds(walk(speed), PLATE_LEVELS[source][kind], kind)
+                else:
+                    lo, hi, mx = BOUNDS[(source, kind)]
                 assert lo <= s["mean"] <= hi, (source, kind, leg, s)
                 assert s["max"] <= mx, (source, kind, leg, s)
                 assert s["missed"] == 0, (source, kind, leg, s)
