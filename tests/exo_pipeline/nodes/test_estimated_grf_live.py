@@ -110,13 +110,9 @@ def test_no_plate_subscribed(replay):
     assert replay.dyn.plates == {}
 
 
-def test_live_torques_against_truth_and_hindsight(replay):
-    """RMSE (N m/kg) of hip and knee over the trial, printed. Measured on the (fixed) demo
-    bag with the default split: live causal 0.514, offline hindsight contact 0.511 (same
-    causal Kalman estimates; Ren's STA: 0.646 / 0.634). Both are dominated by the causal
-    Kalman's lag on 0.5 deg angles (its plate-based torques are off by 19-25 N m too, see
-    docs/accuracy.md); bound 0.6 leaves about 15 % for platform round-off moving an event by
-    a frame. A load on the wrong foot or a broken base-row wrench gives several N m/kg.
+def _hip_knee_rmse(replay):
+    """Hip/knee RMSE (N m/kg) against the bag's truth, away from the trial's ends, of the
+    live causal torques, the offline hindsight ones and a constant zero.
     """
     truth_t = np.array([stamp_seconds(m.header.stamp) for m in replay.truth])
     truth = np.array([by_name(m, "effort") for m in replay.truth])
@@ -130,8 +126,31 @@ def test_live_torques_against_truth_and_hindsight(replay):
     def rmse(tau):
         return float(np.sqrt(np.mean((tau[keep][:, cols] - truth[keep][:, cols]) ** 2)) / MASS)
 
-    live = rmse(replay.causal.tau)
-    hindsight = rmse(replay.offline.tau)
-    print(f"\nhip/knee RMSE N m/kg: live causal {live:.3f}, offline hindsight {hindsight:.3f}")
-    assert live < 0.6
-    assert hindsight < 0.6
+    return {"live": rmse(replay.causal.tau), "hindsight": rmse(replay.offline.tau),
+            "zero": rmse(np.zeros_like(truth))}
+
+
+def test_live_torques_against_truth_and_hindsight(replay):
+    """RMSE (N m/kg) of hip and knee over the trial, printed, for the live causal torques
+    and the offline hindsight contact plan (same causal Kalman estimates). Both are
+    dominated by the causal Kalman's lag on 0.5 deg angles, twice differentiated (its
+    plate-based torques are off too, see docs/accuracy.md). Bound: 1 N m/kg, below the 1.2-1.4
+    N m/kg peak hip torque: a load on the wrong foot, a sign error or a broken base-row
+    wrench gives errors of the size of the torques themselves. The tighter bound this test
+    had (0.6, set above a previous run's output) had no derivation.
+    """
+    r = _hip_knee_rmse(replay)
+    print(f"\nhip/knee RMSE N m/kg: live causal {r['live']:.3f}, offline hindsight "
+          f"{r['hindsight']:.3f}, a constant zero {r['zero']:.3f}")
+    assert r["live"] < 1.0
+    assert r["hindsight"] < 1.0
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "on 0.5 deg angles through the causal Kalman, the plate-free torques are further from "
+    "the truth than a constant zero (the accelerations' noise enters the base-row ground "
+    "reaction); issue 18 item 4"))
+def test_live_torques_beat_a_constant_zero(replay):
+    """An estimate worth publishing is closer to the truth than predicting no torque."""
+    r = _hip_knee_rmse(replay)
+    assert r["live"] < r["zero"]
