@@ -39,7 +39,10 @@ def _cfg(threshold=20.0, **kinematics):
 
 def test_true_kinematics_reproduce_true_torques(clean_bag):
     """Fed the true q, qd, qdd and exact plate wrenches, the torques equal the truth to
-    1e-6 N m (round-off only; threshold 0 so no small load is dropped).
+    1e-6 N m (threshold 0 so no small load is dropped). The truth comes from the whole-body
+    Newton-Euler of ``exo_dynamics.reference``, the estimate from Pinocchio's RNEA: two
+    formulations that agree to round-off (1e-11 N m here; 1e-9 on random states in
+    tests/exo_dynamics/reference), so any bug in either shows as N m.
     """
     res = process_bag(
         clean_bag, _cfg(0.0, input="/truth/joint_state_estimate"), show_progress=False

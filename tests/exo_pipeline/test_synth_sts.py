@@ -30,6 +30,8 @@ def _cfg(threshold, **kin):
 def test_true_kinematics_and_seat_plate_reproduce_true_torques(sts_bag):
     """The seat load (on the pelvis until seat-off) and the foot loads, with true
     kinematics: torques equal the truth to 1e-6 N m (threshold 0 keeps the fading seat).
+    Truth from the reference whole-body Newton-Euler, estimate from RNEA: independent
+    formulations agreeing to round-off.
     """
     res = process_bag(sts_bag, _cfg(0.0, input="/truth/joint_state_estimate"), show_progress=False)
     truth = {

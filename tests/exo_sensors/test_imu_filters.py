@@ -2,7 +2,8 @@
 
 Trial: 65 kg / 1.78 m, 5 km/h treadmill, 7 IMUs at 200 Hz, 5 s; noise (exo_sensors.imu_sim
 defaults): gyro 0.01 rad/s white + 0.005 rad/s bias std per axis, accelerometer 0.05 m/s^2
-white + 0.05 m/s^2 bias std. RMSE after a 1 s warm-up. Bounds: the issue's goal (2 deg at
+white + 0.05 m/s^2 bias std; readings from finite differences of the sensor poses, not from
+the filters' measurement model. RMSE after a 1 s warm-up. Bounds: the issue's goal (2 deg at
 hip and knee) for the EKF; measured values (seed 1) are about 0.6 / 0.2 / 0.4 deg and
 0.5 deg/s, so the bounds leave 2-4x margin for other seeds and model changes.
 """

@@ -122,7 +122,9 @@ def test_sizing_handoff_never_blocks_a_stalled_worker(ex, demo_config, rclpy_con
             if k % 50 == 49:
                 done = threading.Thread(target=node._tick)
                 done.start()
-                done.join(1.0)
+                # a blocking hand-off waits forever on the stopped worker's full pipe, so a
+                # generous timeout still catches it and a slow machine does not fail it
+                done.join(30.0)
                 assert not done.is_alive(), "the hand-off blocked the timer"
         time.sleep(BEHIND + 0.1)
         node._tick()

@@ -185,7 +185,9 @@ def test_inverse_dynamics_waits_for_plates_and_counts_bad_input(
     rig, demo_config, live, tmp_path
 ):
     log = tmp_path / "latency.bin"
-    args = ["--ros-args", "-p", f"latency_log:={log}"]
+    # plate_timeout 0.5 s: the waiting checks below do not depend on the machine keeping up
+    # within the default 50 ms; the release by silence at the end takes that long
+    args = ["--ros-args", "-p", f"latency_log:={log}", "-p", "plate_timeout:=0.5"]
     node = rig.add(InverseDynamicsNode(demo_config, context=rig.ctx, cli_args=args))
     out = []
     rig.driver.create_subscription(JointState, topics.JOINT_TORQUES, out.append, output_qos(50))
@@ -201,8 +203,9 @@ def test_inverse_dynamics_waits_for_plates_and_counts_bad_input(
         p.publish(_wrench(0.99, 0.0))
     est_pub.publish(_estimate(1.0))
     assert live.spin_until(rig.executor, lambda: len(node.pending) == 1)
-    live.spin_for(rig.executor, 0.02)
-    assert not out  # waiting: no plate sample at or after t = 1.0 yet
+    node.drain()  # the node's own decision, no wall-clock wait: no sample at or after 1.0 yet
+    assert node.published == 0
+    assert len(node.pending) == 1
     plates["right"].publish(_wrench(1.001, 300.0))
     plates["right"].publish(_wrench(1.001, 300.0))  # duplicate
     plates["left"].publish(_wrench(1.001, math.nan))  # non-finite
@@ -214,7 +217,7 @@ def test_inverse_dynamics_waits_for_plates_and_counts_bad_input(
     # A bad estimate is rejected; plate silence releases a waiting estimate after the timeout.
     est_pub.publish(_estimate(1.1, COORDINATES[:-1]))
     est_pub.publish(_estimate(1.2))
-    assert live.spin_until(rig.executor, lambda: len(out) == 2, timeout=2.0)
+    assert live.spin_until(rig.executor, lambda: len(out) == 2, timeout=20.0)
     st = node.stats
     assert st.rejected[topics.JOINT_STATE_ESTIMATE] == {"estimate lacks a coordinate": 1}
     assert st.rejected[topics.forceplate_wrench("right")] == {"duplicate stamp": 1}
