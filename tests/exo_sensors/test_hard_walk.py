@@ -1,5 +1,6 @@
 """The harder synthetic walk (issue 18, item 6): soft tissue, mounting errors, misaligned
-sensor axes and a pelvis that does not follow the legs, through calibration and the chain EKF.
+sensor axes and a pelvis that does not follow the legs, through calibration, the chain EKF
+and the plate-free torques (the wearable path).
 
 Trial: 65 kg / 1.78 m, 5 km/h, seven IMUs at 100 Hz with ``ImuNoise()``; 2 s standing (the
 model's zero pose, as ``exo calibrate`` expects a trial to start), then 8 s of walking.
@@ -155,3 +156,50 @@ def test_chain_ekf_meets_the_goal_on_the_hard_walk(trial):
     rmse = _rmse_deg(trial, cal, "hard")
     print(f"hard walk hip/knee RMSE deg: {rmse[HIP_KNEE].round(2)}")
     assert rmse[HIP_KNEE].max() < GOAL_DEG
+
+
+def _wearable_rmse(tr, walk: str) -> float:
+    """Hip/knee torque RMSE (N m/kg, both legs, 0.6 s trimmed at each end) of the wearable
+    path on a walk: calibrated mountings, config/imu_walk.yaml's EKF with its RTS pass,
+    plate-free torques with the default split, against the truth of the swayed kinematics.
+    """
+    from pathlib import Path
+
+    from exo_dynamics.synthetic import sample_trial
+    from exo_pipeline import wearable_torques as wt
+    from exo_pipeline.config import load_config
+    from exo_pipeline.sensor_inputs import ImuTrial, parse_sensors
+
+    b, st = tr["biped"], tr["walks"][walk]
+    truth = np.array([s.tau for s in sample_trial(b, tr["swayed"], st.t)])
+    steps = [(float(tk), {s: ImuReading(st.gyro[k, i], st.accel[k, i])
+                          for i, s in enumerate(st.segments)}) for k, tk in enumerate(st.t)]
+    root = Path(__file__).resolve().parents[2]
+    raw = {**load_config(root / "config" / "imu_walk.yaml").sensors, "smoother": "rts"}
+    ests, _ = ImuTrial(steps, parse_sensors(raw), _calibrated(tr, walk)).estimate(b)
+    tau = wt.estimate_torques(b, ests, None, "vpp").tau
+    keep = (st.t > 0.6) & (st.t < st.t[-1] - 0.6)
+    return float(np.sqrt(np.mean((tau[keep][:, HIP_KNEE] - truth[keep][:, HIP_KNEE]) ** 2))
+                 / 65.0)
+
+
+TORQUE_GOAL = 0.08  # N m/kg at hip and knee: issue 8's goal for torques without plates
+
+
+def test_wearable_torques_without_soft_tissue(trial):
+    """Mounting errors, misalignment and pelvis sway, calibrated mountings, IMUs through the
+    EKF and RTS, no plates: hip/knee torques within issue 8's goal (as on the clean walk).
+    """
+    rmse = _wearable_rmse(trial, "no tissue")
+    print(f"hard walk without soft tissue: plate-free hip/knee RMSE {rmse:.3f} N m/kg")
+    assert rmse < TORQUE_GOAL
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "soft tissue: the accelerations it adds enter the base-row ground reaction, and the "
+    "plate-free torques miss issue 8's goal (issue 18 item 4: soft-tissue rejection)"))
+def test_wearable_torques_on_the_hard_walk(trial):
+    """The whole hard walk through the wearable path: hip/knee within issue 8's goal."""
+    rmse = _wearable_rmse(trial, "hard")
+    print(f"hard walk: plate-free hip/knee RMSE {rmse:.3f} N m/kg")
+    assert rmse < TORQUE_GOAL
