@@ -214,7 +214,11 @@ def test_gait_events_and_phase(replay):
         f"{agree:.3f}; |cycle fraction diff| p50 {np.median(frac):.4f} max {frac.max():.4f}"
     )
     assert agree >= 0.95
-    assert frac.max() <= 0.02
+    # the phases restart at heel strikes that differ by at most one frame (1. above) and are
+    # entered up to one frame apart: two frames over a stride
+    dt = float(np.median(np.diff(t)))
+    stride = float(np.nanmedian([m.stride_time[0] for m in msgs]))
+    assert frac.max() <= 2 * dt / stride, (frac.max(), 2 * dt / stride)
     # 4. Activity: offline labels the whole trial walking; live from the frame at which both
     #    legs have a complete stride.
     act = [m.activity for m in msgs]
@@ -290,7 +294,17 @@ def test_actuator_sizing(replay):
     assert list(live[-1].motor) == list(wh.out[-1][1].motor)
     for f in ("peak_torque", "rms_torque", "peak_speed", "peak_power"):
         assert np.allclose(a[f], b[f], rtol=0, atol=TOL), f
+    # bound: the work of one frame at each end of a stride (|tau qd| dt at the frames next to
+    # the right heel strikes that start the strides), over the mean cycle's work (>= 1 J)
+    power = np.abs(tau * qd)
+    k = np.searchsorted(t, events["right"])
+    k = k[(k > 0) & (k < t.size)]
+    at_strike = np.maximum(power[k], power[k - 1]).max(axis=0)
+    frame_work = 2 * at_strike * float(np.median(np.diff(t)))
     for f in ("positive_work_per_cycle", "negative_work_per_cycle"):
-        rel = np.abs(a[f] - b[f]) / np.maximum(np.abs(b[f]), 1.0)
-        print(f"{f}: max |live - hindsight| / max(|hindsight|, 1 J) = {rel.max():.4f}")
-        assert rel.max() <= 0.05, (f, rel)
+        den = np.maximum(np.abs(b[f]), 1.0)
+        # the former 5 % stays where it is tighter (a bound is never loosened)
+        rel, bound = np.abs(a[f] - b[f]) / den, np.minimum(frame_work / den, 0.05)
+        print(f"{f}: max |live - hindsight| / max(|hindsight|, 1 J) = {rel.max():.4f} "
+              f"(bound per joint {bound.min():.4f}-{bound.max():.4f})")
+        assert np.all(rel <= bound), (f, rel, bound)
