@@ -305,15 +305,20 @@ def test_samples_overwritten_while_behind_are_counted(rig, demo_config, live, ex
     node = JointStateNode(demo_config, context=rig.ctx, cli_args=args)
     executor.add_node(node)
     pub = rig.driver.create_publisher(JointState, topics.JOINT_STATES_MEASURED, sensor_qos(50))
+    # a witness with a deep queue on the driver: once it holds a burst, the burst has been
+    # delivered (to the node's reader too) without a fixed sleep
+    witness = []
+    rig.driver.create_subscription(JointState, topics.JOINT_STATES_MEASURED, witness.append,
+                                   sensor_qos(50))
     topic, st = topics.JOINT_STATES_MEASURED, node.stats
     good = [0.0, 0.9, 0.0, 0.1, 0.2, 0.0, -0.1, 0.1, 0.0]
     try:
-        assert live.spin_until(rig.executor, lambda: pub.get_subscription_count() == 1)
+        assert live.spin_until(rig.executor, lambda: pub.get_subscription_count() == 2)
         pub.publish(_js(1.0, COORDINATES, good))
         assert live.spin_until(executor, lambda: st.received[topic] == 1)
         for k in range(1, 13):  # 12 while the node does not spin: the 7 oldest overwritten
             pub.publish(_js(1.0 + 0.01 * k, COORDINATES, good))
-        time.sleep(0.3)  # all delivered into the reader's queue
+        assert live.spin_until(rig.executor, lambda: len(witness) == 13, timeout=30.0)
         assert live.spin_until(executor, lambda: st.received[topic] == 6)
         live.spin_for(executor, 0.2)
         assert st.received[topic] == 6
@@ -345,14 +350,16 @@ def test_monitored_imus_are_taken_in_batches_and_gaps_counted(rig, demo_config, 
     topic = topics.imu("pelvis")
     assert [s.topic_name for s in node.subscriptions] == [topics.JOINT_STATES_MEASURED]
     pub = rig.driver.create_publisher(Imu, topic, sensor_qos(50))
-    assert live.wait_matched(rig.executor, [pub])
+    witness = []  # deep queue: once it holds a burst, the burst has been delivered
+    rig.driver.create_subscription(Imu, topic, witness.append, sensor_qos(50))
+    assert live.spin_until(rig.executor, lambda: pub.get_subscription_count() == 2)
     (polled,) = node.polled
 
     def sent_and_drained(n):
+        want = len(witness) + n
         for _ in range(n):
             pub.publish(Imu())
-        time.sleep(0.3)  # all delivered into the reader's queue (shared memory / loopback)
-        live.spin_for(rig.executor, 0.05)
+        assert live.spin_until(rig.executor, lambda: len(witness) == want, timeout=30.0)
         return polled.drain()
 
     assert sent_and_drained(1) == 1
@@ -367,7 +374,7 @@ def test_monitored_imus_are_taken_in_batches_and_gaps_counted(rig, demo_config, 
         demo_config, context=rig.ctx, cli_args=[*args, "-p", "monitor_poll:=0.01"]
     )
     rig.executor.add_node(timed)
-    assert live.spin_until(rig.executor, lambda: pub.get_subscription_count() == 2)
+    assert live.spin_until(rig.executor, lambda: pub.get_subscription_count() == 3)
     time.sleep(0.5)
     for _ in range(3):
         pub.publish(Imu())
