@@ -185,7 +185,9 @@ def test_inverse_dynamics_waits_for_plates_and_counts_bad_input(
     rig, demo_config, live, tmp_path
 ):
     log = tmp_path / "latency.bin"
-    args = ["--ros-args", "-p", f"latency_log:={log}"]
+    # plate_timeout 0.5 s: the waiting checks below do not depend on the machine keeping up
+    # within the default 50 ms; the release by silence at the end takes that long
+    args = ["--ros-args", "-p", f"latency_log:={log}", "-p", "plate_timeout:=0.5"]
     node = rig.add(InverseDynamicsNode(demo_config, context=rig.ctx, cli_args=args))
     out = []
     rig.driver.create_subscription(JointState, topics.JOINT_TORQUES, out.append, output_qos(50))
@@ -201,8 +203,9 @@ def test_inverse_dynamics_waits_for_plates_and_counts_bad_input(
         p.publish(_wrench(0.99, 0.0))
     est_pub.publish(_estimate(1.0))
     assert live.spin_until(rig.executor, lambda: len(node.pending) == 1)
-    live.spin_for(rig.executor, 0.02)
-    assert not out  # waiting: no plate sample at or after t = 1.0 yet
+    node.drain()  # the node's own decision, no wall-clock wait: no sample at or after 1.0 yet
+    assert node.published == 0
+    assert len(node.pending) == 1
     plates["right"].publish(_wrench(1.001, 300.0))
     plates["right"].publish(_wrench(1.001, 300.0))  # duplicate
     plates["left"].publish(_wrench(1.001, math.nan))  # non-finite
@@ -214,7 +217,7 @@ def test_inverse_dynamics_waits_for_plates_and_counts_bad_input(
     # A bad estimate is rejected; plate silence releases a waiting estimate after the timeout.
     est_pub.publish(_estimate(1.1, COORDINATES[:-1]))
     est_pub.publish(_estimate(1.2))
-    assert live.spin_until(rig.executor, lambda: len(out) == 2, timeout=2.0)
+    assert live.spin_until(rig.executor, lambda: len(out) == 2, timeout=20.0)
     st = node.stats
     assert st.rejected[topics.JOINT_STATE_ESTIMATE] == {"estimate lacks a coordinate": 1}
     assert st.rejected[topics.forceplate_wrench("right")] == {"duplicate stamp": 1}
@@ -302,15 +305,20 @@ def test_samples_overwritten_while_behind_are_counted(rig, demo_config, live, ex
     node = JointStateNode(demo_config, context=rig.ctx, cli_args=args)
     executor.add_node(node)
     pub = rig.driver.create_publisher(JointState, topics.JOINT_STATES_MEASURED, sensor_qos(50))
+    # a witness with a deep queue on the driver: once it holds a burst, the burst has been
+    # delivered (to the node's reader too) without a fixed sleep
+    witness = []
+    rig.driver.create_subscription(JointState, topics.JOINT_STATES_MEASURED, witness.append,
+                                   sensor_qos(50))
     topic, st = topics.JOINT_STATES_MEASURED, node.stats
     good = [0.0, 0.9, 0.0, 0.1, 0.2, 0.0, -0.1, 0.1, 0.0]
     try:
-        assert live.spin_until(rig.executor, lambda: pub.get_subscription_count() == 1)
+        assert live.spin_until(rig.executor, lambda: pub.get_subscription_count() == 2)
         pub.publish(_js(1.0, COORDINATES, good))
         assert live.spin_until(executor, lambda: st.received[topic] == 1)
         for k in range(1, 13):  # 12 while the node does not spin: the 7 oldest overwritten
             pub.publish(_js(1.0 + 0.01 * k, COORDINATES, good))
-        time.sleep(0.3)  # all delivered into the reader's queue
+        assert live.spin_until(rig.executor, lambda: len(witness) == 13, timeout=30.0)
         assert live.spin_until(executor, lambda: st.received[topic] == 6)
         live.spin_for(executor, 0.2)
         assert st.received[topic] == 6
@@ -342,14 +350,16 @@ def test_monitored_imus_are_taken_in_batches_and_gaps_counted(rig, demo_config, 
     topic = topics.imu("pelvis")
     assert [s.topic_name for s in node.subscriptions] == [topics.JOINT_STATES_MEASURED]
     pub = rig.driver.create_publisher(Imu, topic, sensor_qos(50))
-    assert live.wait_matched(rig.executor, [pub])
+    witness = []  # deep queue: once it holds a burst, the burst has been delivered
+    rig.driver.create_subscription(Imu, topic, witness.append, sensor_qos(50))
+    assert live.spin_until(rig.executor, lambda: pub.get_subscription_count() == 2)
     (polled,) = node.polled
 
     def sent_and_drained(n):
+        want = len(witness) + n
         for _ in range(n):
             pub.publish(Imu())
-        time.sleep(0.3)  # all delivered into the reader's queue (shared memory / loopback)
-        live.spin_for(rig.executor, 0.05)
+        assert live.spin_until(rig.executor, lambda: len(witness) == want, timeout=30.0)
         return polled.drain()
 
     assert sent_and_drained(1) == 1
@@ -364,7 +374,7 @@ def test_monitored_imus_are_taken_in_batches_and_gaps_counted(rig, demo_config, 
         demo_config, context=rig.ctx, cli_args=[*args, "-p", "monitor_poll:=0.01"]
     )
     rig.executor.add_node(timed)
-    assert live.spin_until(rig.executor, lambda: pub.get_subscription_count() == 2)
+    assert live.spin_until(rig.executor, lambda: pub.get_subscription_count() == 3)
     time.sleep(0.5)
     for _ in range(3):
         pub.publish(Imu())
