@@ -38,7 +38,9 @@ class GrfSettings:
     ``toe_off_lead``: s from the end of a contact to the foot-kinematics toe off; ``cop``:
     ``moment`` or ``rolling``, ``fore_aft``: ``dynamics`` or ``toward_com``, and
     ``lowpass_hz`` on the total wrench, offline, see
-    ``exo_pipeline.wearable_torques.estimate_torques``).
+    ``exo_pipeline.wearable_torques.estimate_torques``). ``implausible``: a plate sample
+    above ``plausibility.PEAK_BW`` body weights is used with a warning (``warn``) or
+    rejected (``reject``).
     """
 
     max_gap: float = 0.05
@@ -49,9 +51,12 @@ class GrfSettings:
     cop: str = "moment"
     lowpass_hz: float = 0.0
     fore_aft: str = "dynamics"
+    implausible: str = "warn"
 
     def __post_init__(self) -> None:
         """Validate ``source``, ``split``, ``cop`` and ``lowpass_hz``."""
+        if self.implausible not in ("warn", "reject"):
+            raise TypeError(f"grf: implausible {self.implausible!r} (warn | reject)")
         if self.cop not in ("moment", "rolling"):
             raise TypeError(f"grf: cop {self.cop!r} (moment | rolling)")
         if self.fore_aft not in ("dynamics", "toward_com"):

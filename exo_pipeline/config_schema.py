@@ -108,6 +108,9 @@ class Grf(_Section):
     cop: Literal["moment", "rolling"] | None = None
     lowpass_hz: Annotated[float, Field(ge=0.0, le=100.0)] | None = None
     fore_aft: Literal["dynamics", "toward_com"] | None = None
+    implausible: Annotated[Literal["warn", "reject"] | None, Field(
+        description="a plate sample above 5 body weights: used and warned about, or rejected"
+    )] = None
 
 
 class ImuMount(_Section):

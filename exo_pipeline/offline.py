@@ -32,6 +32,7 @@ from exo_pipeline.steps import (
     TorqueGate,
     TorqueStep,
     gate_applies,
+    plate_buffers,
 )
 from exo_sensors.joint_filter import Estimate, butterworth_states
 
@@ -86,10 +87,7 @@ def load_trial(bag: str | Path, cfg: PipelineConfig) -> Trial:
     """Read and validate the inputs of a bag (every sample used or counted as rejected)."""
     stats = InputStats()
     joints = JointInput(topics.JOINT_STATES_MEASURED, stats)
-    plates = {
-        name: PlateBuffer(name, topics.forceplate_wrench(name), stats, cfg.grf.max_gap)
-        for name in cfg.plates
-    }
+    plates = plate_buffers(cfg, stats)
     t_list: list[float] = []
     z_list: list[np.ndarray] = []
     restarts: dict[int, str] = {}

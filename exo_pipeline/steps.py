@@ -10,11 +10,14 @@ from bisect import bisect_left
 from collections import Counter, defaultdict
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from exo_dynamics.inverse_dynamics import InverseDynamics, TorqueResult
 from exo_dynamics.model import COORDINATES, Biped
+from exo_msgs_py import topics
+from exo_sensors.imu_model import GRAVITY
 from exo_sensors.joint_filter import (
     START_ACC_VAR,
     Estimate,
@@ -22,6 +25,9 @@ from exo_sensors.joint_filter import (
     KalmanBank,
     steady_acc_variance,
 )
+
+if TYPE_CHECKING:
+    from exo_pipeline.config import PipelineConfig
 
 TRANSLATIONS = ("pelvis_x", "pelvis_z")
 _NO_MEASUREMENT = np.full(len(COORDINATES), np.nan)  # copied per sample
@@ -235,6 +241,8 @@ class PlateBuffer:
     t: list[float] = field(default_factory=list)
     w: list[tuple[float, ...]] = field(default_factory=list)  # force, moment (plate frame)
     guard: StampGuard = field(default_factory=StampGuard)
+    max_force: float = math.inf  # N: a larger vertical force is implausible (units, mass)
+    reject_implausible: bool = False  # reject such samples instead of warning
 
     def add(self, t: float, force: Sequence[float], moment: Sequence[float]) -> bool:
         """Append a sample; False (counted) when it is non-finite or its stamp is rejected
@@ -248,6 +256,13 @@ class PlateBuffer:
         if not all(map(math.isfinite, wrench)):
             self.stats.reject(self.topic, "non-finite wrench")
             return False
+        if abs(wrench[2]) > self.max_force:
+            what = (f"vertical force above {self.max_force:.0f} N (5 body weights): wrong "
+                    "units or subject.mass?")
+            if self.reject_implausible:
+                self.stats.reject(self.topic, what)
+                return False
+            self.stats.notes[f"{self.topic}: {what} (used: grf.implausible: warn)"] += 1
         reason = self.guard.check(t)
         if reason:
             self.stats.reject(self.topic, reason)
@@ -427,6 +442,19 @@ def measurement_scales() -> np.ndarray:
     (about 0.5 mm against 0.3 deg), a typical lab ratio.
     """
     return np.array([0.1 if c in TRANSLATIONS else 1.0 for c in COORDINATES])
+
+
+def plate_buffers(cfg: PipelineConfig, stats: InputStats) -> dict[str, PlateBuffer]:
+    """One buffer per configured plate, with the config's gap and plausibility rules."""
+    from exo_pipeline.plausibility import PEAK_BW
+
+    limit = PEAK_BW * cfg.subject.mass * GRAVITY
+    return {
+        name: PlateBuffer(name, topics.forceplate_wrench(name), stats, cfg.grf.max_gap,
+                          max_force=limit,
+                          reject_implausible=cfg.grf.implausible == "reject")
+        for name in cfg.plates
+    }
 
 
 @dataclass

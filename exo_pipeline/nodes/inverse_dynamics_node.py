@@ -38,12 +38,12 @@ from exo_pipeline.nodes.base import ExoNode, copy_stamp, stamp_seconds
 from exo_pipeline.nodes.diagnostics import OK, WARN
 from exo_pipeline.offline import TORQUE_NAMES, _upstream_estimate
 from exo_pipeline.steps import (
-    PlateBuffer,
     StampGuard,
     TorqueGate,
     TorqueStep,
     all_finite,
     gate_applies,
+    plate_buffers,
 )
 from exo_pipeline.wearable_torques import GRF_TOPIC, UNCERTAINTY_TOPIC, EstimatedTorqueStep
 from exo_sensors.joint_filter import Estimate
@@ -98,10 +98,7 @@ class InverseDynamicsNode(ExoNode):
         # closed in destroy_node
         self._latency_log = Path(log).open("ab") if log else None  # noqa: SIM115
         biped = cfg.biped()
-        self.plates = {
-            name: PlateBuffer(name, topics.forceplate_wrench(name), self.stats, cfg.grf.max_gap)
-            for name in plates
-        }
+        self.plates = {n: b for n, b in plate_buffers(cfg, self.stats).items() if n in plates}
         self.torque_step = TorqueStep(biped, InverseDynamics(biped, plates), self.plates)
         self.step: Callable[[Estimate], TorqueResult] = self.torque_step
         if self.estimated:

@@ -57,3 +57,32 @@ def test_angles_outside_anatomy_are_named() -> None:
     q[:, COORDINATES.index("knee_r")] = np.deg2rad(1000.0)  # degrees read as radians
     (note,) = angle_warnings(q)
     assert note.startswith("knee_r: 10 frames outside -20..160 deg")
+
+
+def test_implausible_plate_samples_counted_or_rejected(tmp_path: Path) -> None:
+    """Per sample, offline and live alike (``PlateBuffer``): a vertical force above 5 body
+    weights is counted as a note and used (``grf.implausible: warn``) or rejected.
+    """
+    from exo_sensors.imu_model import GRAVITY
+
+    _scaled_plates(tmp_path / "kN", 1000.0)
+    limit = 5.0 * 65.0 * GRAVITY
+    # the samples above the limit, counted from the bag itself
+    over = {
+        m.topic: 0 for m in read_bag(tmp_path / "kN") if topics.forceplate_of_topic(m.topic)
+    }
+    for m in read_bag(tmp_path / "kN"):
+        if topics.forceplate_of_topic(m.topic) and abs(m.msg.wrench.force.z) > limit:
+            over[m.topic] += 1
+    assert all(n > 0 for n in over.values())
+    warned = process_bag(tmp_path / "kN", load_config(CONFIG), None)
+    for topic, n in over.items():
+        notes = [c for k, c in warned.stats.notes.items() if k.startswith(topic)]
+        assert notes == [n]
+        assert warned.stats.n_rejected(topic) == 0
+    raw = dict(read_yaml_mapping(CONFIG) or {})
+    raw["grf"] = {**raw.get("grf", {}), "implausible": "reject"}
+    rejected = process_bag(tmp_path / "kN", parse_config(raw), None)
+    for topic, n in over.items():
+        assert rejected.stats.n_rejected(topic) == n
+        assert rejected.stats.used[topic] + n == rejected.stats.received[topic]

@@ -296,7 +296,7 @@ def test_actuator_sizing(replay):
         assert np.allclose(a[f], b[f], rtol=0, atol=TOL), f
     # bound: the work of one frame at each end of a stride (|tau qd| dt at the frames next to
     # the right heel strikes that start the strides), over the mean cycle's work (>= 1 J)
-    power = np.abs(tau * qd)
+    power = np.nan_to_num(np.abs(tau * qd))  # frames without a torque (NaN) do no work
     k = np.searchsorted(t, events["right"])
     k = k[(k > 0) & (k < t.size)]
     at_strike = np.maximum(power[k], power[k - 1]).max(axis=0)

@@ -157,7 +157,9 @@ def test_live_torques_equal_offline(replay):
     t_off = np.array([e.t for e in off.estimates])
     assert np.array_equal([stamp_seconds(m.header.stamp) for m in tor], t_off)
     live = np.array([by_name(m, "effort") for m in tor])
-    worst = float(np.max(np.abs(live - off.tau)))
+    assert np.array_equal(np.isnan(live), np.isnan(off.tau))  # NaN: no torque (TorqueGate)
+    fin = np.isfinite(off.tau)
+    worst = float(np.max(np.abs(live[fin] - off.tau[fin])))
     print(f"max |live - offline| torque: {worst:.2e} N m")
     assert worst <= TOL
     assert dict(dyn.step.missing_plate) == off.missing_plate
