@@ -23,7 +23,7 @@ from io import BytesIO
 from pathlib import Path
 from typing import Any
 
-from exo_pipeline.bagio import BagError
+from exo_pipeline.errors import BagError
 from exo_pipeline.mcap_bag import MCAP_MAGIC, McapBagWriter, TopicRecord, metadata_text
 from exo_pipeline.mcap_bag import write_metadata as _write_metadata
 
@@ -410,20 +410,3 @@ def cmd_recover(args: argparse.Namespace) -> int:
     """``exo bag recover``."""
     print(f"exo bag recover: {recover(args.bag, args.out)}")
     return 0
-
-
-def add_parser(sub: Any) -> None:
-    """Add ``bag recover`` to the ``exo`` sub-command parsers."""
-    b = sub.add_parser("bag", help="bag maintenance: recover a killed recording")
-    bsub = b.add_subparsers(dest="bag_command", required=True)
-    r = bsub.add_parser(
-        "recover",
-        help="make a truncated or unindexed bag readable",
-        description="Salvage a bag whose mcap file was cut short (a killed recorder) up to its "
-        "last whole chunk, or write the metadata.yaml of a folder that lacks it (as `ros2 "
-        "bag reindex`). Without --out a truncated bag is replaced by the recovered one and "
-        "the original folder is kept as BAG.orig.",
-    )
-    r.add_argument("bag", metavar="BAG")
-    r.add_argument("--out", help="write the recovered bag here and leave BAG unchanged")
-    r.set_defaults(func=cmd_recover)

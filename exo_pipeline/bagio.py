@@ -15,12 +15,9 @@ from rosbags.rosbag2.errors import ReaderError, WriterError
 
 from exo_msgs_py.convert import fill_stamp, float_field, sec_to_ns, stamp_to_ns
 from exo_msgs_py.typestore import get_typestore
+from exo_pipeline.errors import BagError
 
 STORAGE = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
-
-
-class BagError(RuntimeError):
-    """Raised when a bag cannot be opened, read or written; the message says why."""
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,8 @@
-"""The ``exo`` command: demo, process, synth."""
+"""The ``exo`` command: demo, process, synth.
+
+Building the parser imports no heavy module (Pinocchio, SciPy, rosbags, filterpy, Matplotlib,
+rclpy): each command imports what it needs when it runs, so ``exo --help`` is quick.
+"""
 
 from __future__ import annotations
 
@@ -7,19 +11,13 @@ import sys
 import tempfile
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import numpy as np
+from exo_pipeline import cli_args, cli_parsers, live_cmd, seeds_cmd
+from exo_pipeline.errors import BagError, ProcessError
 
-from exo_dynamics.model import COORDINATES, JOINTS
-from exo_msgs_py import topics
-from exo_pipeline import cli_args, import_cmd, live_cmd, seeds_cmd, size_cmd
-from exo_pipeline.bag_recover import add_parser as add_bag_parser
-from exo_pipeline.bagio import BagError, read_bag
-from exo_pipeline.config import ConfigError, load_config
-from exo_pipeline.offline import ProcessError, Result, process_bag, summary
-from exo_pipeline.sensor_inputs import add_synth_sensor_arguments, synth_sensors_from_args
-from exo_pipeline.synth_bag import SynthSettings, write_synthetic
-from exo_pipeline.synth_sts import write_sit_to_stand
+if TYPE_CHECKING:
+    from exo_pipeline.offline import Result
 
 ROOT = Path(__file__).resolve().parents[1]
 DEMO_BAG = ROOT / "bags" / "walk_5kmh"
@@ -28,6 +26,12 @@ DEMO_CONFIG = ROOT / "config" / "demo.yaml"
 
 def truth_rmse(bag: str | Path, res: Result) -> dict[str, float] | None:
     """RMS torque error per joint against ``/truth/joint_torques`` when the bag has it."""
+    import numpy as np
+
+    from exo_dynamics.model import COORDINATES, JOINTS
+    from exo_msgs_py import topics
+    from exo_pipeline.bagio import read_bag
+
     truth = {}
     for m in read_bag(bag, [topics.TRUTH_JOINT_TORQUES]):
         names = list(m.msg.name)
@@ -47,6 +51,9 @@ def truth_rmse(bag: str | Path, res: Result) -> dict[str, float] | None:
 
 
 def _process(bag: Path, config: Path, out: Path | None, csv: Path | None, quiet: bool) -> Result:
+    from exo_pipeline.config import load_config
+    from exo_pipeline.offline import process_bag, summary
+
     cfg = load_config(config)
     res = process_bag(bag, cfg, out, csv, show_progress=not quiet)
     print(summary(res, cfg.subject.mass))
@@ -72,6 +79,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
         res = _process(DEMO_BAG, DEMO_CONFIG, out, None, args.quiet)
         rmse = truth_rmse(DEMO_BAG, res)
     if rmse:
+        from exo_pipeline.config import load_config
+
         cfg = load_config(DEMO_CONFIG)
         print("\ntorque RMSE against the bag's ground truth (N m, N m/kg):")
         for j, v in rmse.items():
@@ -93,6 +102,10 @@ def cmd_process(args: argparse.Namespace) -> int:
 
 def cmd_synth(args: argparse.Namespace) -> int:
     """Write a synthetic trial bag."""
+    from exo_pipeline.sensor_inputs import synth_sensors_from_args
+    from exo_pipeline.synth_bag import SynthSettings, write_synthetic
+    from exo_pipeline.synth_sts import write_sit_to_stand
+
     s = SynthSettings(
         speed_kmh=args.speed,
         duration=args.duration,
@@ -124,6 +137,8 @@ def cmd_synth(args: argparse.Namespace) -> int:
 
 def cmd_urdf(args: argparse.Namespace) -> int:
     """Print or write the URDF of the configured subject's model."""
+    from exo_pipeline.config import load_config
+
     cfg = load_config(args.config)
     text = cfg.biped().urdf
     if args.out:
@@ -136,7 +151,7 @@ def cmd_urdf(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``exo``."""
-    p = argparse.ArgumentParser(prog="exo", description=__doc__)
+    p = argparse.ArgumentParser(prog="exo", description=__doc__.split("\n\n")[0])
     sub = p.add_subparsers(dest="command", required=True)
     d = sub.add_parser("demo", help="process the bundled walking bag")
     d.add_argument("--out", help="keep the output bag here")
@@ -167,17 +182,17 @@ def build_parser() -> argparse.ArgumentParser:
                     help="plate force noise std, N")
     sy.add_argument("--seed", type=int, default=0)
     sy.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap")
-    add_synth_sensor_arguments(sy)
+    cli_parsers.add_synth_sensor_arguments(sy)
     sy.set_defaults(func=cmd_synth)
     ur = sub.add_parser("urdf", help="the model's URDF (for robot_state_publisher / RViz)")
     ur.add_argument("--config", required=True)
     ur.add_argument("--out", help="write to this file instead of stdout")
     ur.set_defaults(func=cmd_urdf)
     live_cmd.add_parsers(sub)
-    size_cmd.add_parser(sub)
+    cli_parsers.add_size_parser(sub)
     seeds_cmd.add_parser(sub)
-    add_bag_parser(sub)
-    import_cmd.add_parsers(sub)
+    cli_parsers.add_bag_parser(sub)
+    cli_parsers.add_import_parsers(sub)
     return p
 
 
@@ -186,7 +201,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args))
-    except (ConfigError, BagError, ProcessError, ValueError, *import_cmd.errors()) as exc:
+    except (BagError, ProcessError, ValueError) as exc:  # every other error is a ValueError
         print(f"exo {args.command}: error: {exc}", file=sys.stderr)
         return 2
 

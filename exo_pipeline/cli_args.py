@@ -1,9 +1,13 @@
-"""Argument types of the ``exo`` command line: numbers checked where they are parsed."""
+"""Argument types of the ``exo`` command line (numbers checked where they are parsed) and
+:func:`lazy`, a command imported only when it runs.
+"""
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import math
+from collections.abc import Callable
 
 
 def _number(text: str) -> float:
@@ -30,3 +34,17 @@ def non_negative(text: str) -> float:
     if value < 0:
         raise argparse.ArgumentTypeError(f"{text} must be 0 or more")
     return value
+
+
+def lazy(target: str) -> Callable[[argparse.Namespace], int]:
+    """The command ``"package.module:function"``, imported when it first runs (so that
+    building the parser, ``exo --help``, loads none of the command's modules).
+    """
+    module, _, name = target.partition(":")
+
+    def run(args: argparse.Namespace) -> int:
+        return int(getattr(importlib.import_module(module), name)(args))
+
+    run.__name__ = name
+    run.__qualname__ = target
+    return run

@@ -191,32 +191,3 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     for n in cal.notes:
         print(f"  note: {n}")
     return 0
-
-
-def add_parsers(sub: Any) -> None:
-    """Register ``exo import`` and ``exo calibrate``."""
-    imp = sub.add_parser("import", help="a lab's or a wearable's files into a contract bag")
-    kinds = imp.add_subparsers(dest="kind", required=True)
-    o = kinds.add_parser("opensense", help="OpenSense/Xsens *_Accel.trc, *_Gyro.trc files")
-    o.add_argument("--accel", required=True, help="*_Accel.trc (m/s^2, sensor axes)")
-    o.add_argument("--gyro", required=True, help="*_Gyro.trc (rad/s, sensor axes)")
-    o.add_argument("--orientations", help="*_Orientations.sto (quaternions w,x,y,z)")
-    o.add_argument("--grf", help="GRF .mot with r*/l* belt columns (force, COP, free moment)")
-    o.add_argument("--mass", type=float, required=True, help="subject mass, kg")
-    o.add_argument("--height", type=float, required=True, help="subject height, m")
-    o.add_argument("--window", type=float, nargs=2, metavar=("START", "END"),
-                   help="keep samples in [START, END) s of file time")
-    o.add_argument("--align-belts", action="store_true",
-                   help="bring a right belt found out of step with the left one back in step")
-    o.add_argument("--out", required=True, help="output bag (mcap); config at OUT.yaml")
-    o.set_defaults(func=cmd_import_opensense)
-    c = sub.add_parser("calibrate", help="IMU mountings from a standing start and walking")
-    c.add_argument("bag")
-    c.add_argument("--config", required=True)
-    c.add_argument("--out", help="write the calibrated config here (default: in place)")
-    c.set_defaults(func=cmd_calibrate)
-
-
-def errors() -> tuple[type[Exception], ...]:
-    """Exceptions these commands report as one line."""
-    return (opensense.OpenSenseError, CalibrationError)

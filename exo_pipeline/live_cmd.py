@@ -16,7 +16,7 @@ import time
 from typing import Any
 
 from exo_pipeline import cli_args
-from exo_pipeline.bagio import BagError, bag_topics
+from exo_pipeline.errors import BagError
 
 
 def _network(args: argparse.Namespace) -> None:
@@ -79,6 +79,7 @@ def cmd_play(args: argparse.Namespace) -> int:
     _network(args)
     import rclpy
 
+    from exo_pipeline.bagio import bag_topics
     from exo_pipeline.nodes.play import Player, play, read_raw
 
     if args.topics:

@@ -20,7 +20,7 @@ from typing import Any, Self
 
 import yaml
 
-from exo_pipeline.bagio import BagError
+from exo_pipeline.errors import BagError
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 DISTRO = "jazzy"

@@ -19,6 +19,7 @@ from exo_msgs_py.convert import ESTIMATE_FIELDS
 from exo_pipeline import plausibility, wearable_torques
 from exo_pipeline.bagio import BagError, BagWriter, open_writer, read_bag, set_floats
 from exo_pipeline.config import PipelineConfig
+from exo_pipeline.errors import ProcessError
 from exo_pipeline.gait_outputs import gait_outputs, write_gait
 from exo_pipeline.sensor_inputs import ImuTrial, SensorInputs
 from exo_pipeline.sizing_report import write_result_sizing
@@ -36,10 +37,6 @@ JOINT_STATE = "sensor_msgs/msg/JointState"
 ESTIMATE = "exo_msgs/msg/JointStateEstimate"
 WRENCH = "geometry_msgs/msg/WrenchStamped"
 TORQUE_NAMES = JOINTS + BASE  # joints first; pelvis entries are the residual forces/moment
-
-
-class ProcessError(RuntimeError):
-    """Raised when a bag cannot be processed at all (the message says why)."""
 
 
 @dataclass

@@ -21,7 +21,6 @@ from exo_dynamics.anthropometry import Subject
 from exo_dynamics.model import COORDINATES, Biped
 from exo_dynamics.synthetic import TrialKinematics
 from exo_msgs_py import topics
-from exo_pipeline import cli_args
 from exo_pipeline.bagio import read_bag
 from exo_pipeline.steps import InputStats, StampGuard
 from exo_sensors.accel_only import AccelOnlyEKF
@@ -432,33 +431,6 @@ def _marker_writer(w: Any, names: list[str], t: float, xyz: np.ndarray) -> Calla
         w.write(topics.MOCAP_MARKERS, MARKER_SET, float(t), msg)
 
     return write
-
-
-def add_synth_sensor_arguments(p: Any) -> None:
-    """``exo synth`` options for IMUs and markers (an argparse parser)."""
-    g = p.add_argument_group("wearable sensors and markers")
-    g.add_argument(
-        "--imu",
-        default="",
-        metavar="SEGMENTS",
-        help=f"comma-separated IMU segments or 'all' ({','.join(topics.IMU_SEGMENTS)})",
-    )
-    g.add_argument("--imu-rate", type=cli_args.positive, default=200.0, help="IMU Hz (100-1000)")
-    g.add_argument("--accel-only", action="store_true", help="gyro and orientation flagged -1")
-    g.add_argument("--imu-orientation", action="store_true", help="also fill orientation")
-    g.add_argument("--gyro-noise", type=cli_args.non_negative, default=0.01,
-                   help="rad/s white, per sample")
-    g.add_argument("--gyro-bias", type=cli_args.non_negative, default=0.005,
-                   help="rad/s bias std per axis")
-    g.add_argument("--accel-noise", type=cli_args.non_negative, default=0.05, help="m/s^2 white")
-    g.add_argument("--accel-bias", type=cli_args.non_negative, default=0.05,
-                   help="m/s^2 bias std per axis")
-    g.add_argument("--markers", action="store_true", help="Helen Hayes markers (16)")
-    g.add_argument("--marker-rate", type=cli_args.positive, default=100.0, help="markers Hz")
-    g.add_argument("--marker-noise", type=cli_args.non_negative, default=1.0,
-                   help="marker noise std, mm")
-    g.add_argument("--occlusions", type=int, default=0, help="occlusion gaps (0.03-0.3 s)")
-    g.add_argument("--no-joint-states", action="store_true", help="omit /joint_states/measured")
 
 
 def synth_sensors_from_args(args: Any) -> SynthSensors:

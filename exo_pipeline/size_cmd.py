@@ -131,7 +131,7 @@ def size_bag(bag: str | Path, config: str | Path, settings: SizingSettings,
 
 def cmd_size(args: argparse.Namespace) -> int:
     """Print the sizing table; optionally write the report and plots."""
-    settings = load_actuators(args.actuators)
+    settings = load_actuators(args.actuators or DEFAULT_ACTUATORS)
     if args.safety_factor is not None:
         settings = replace(settings, safety_factor=args.safety_factor)
     if args.window is not None:
@@ -148,21 +148,3 @@ def cmd_size(args: argparse.Namespace) -> int:
     if args.plots:
         print(f"wrote {', '.join(str(p) for p in write_plots(args.plots, res))}")
     return 0
-
-
-def add_parser(subparsers: Any) -> argparse.ArgumentParser:
-    """Register ``exo size`` on the ``exo`` sub-command parsers."""
-    p = subparsers.add_parser("size", help="actuator sizing table (motor and gear per joint)")
-    p.add_argument("bag", help="input bag, output bag of exo process, or synthetic bag")
-    p.add_argument("--config", required=True, help="pipeline config (subject mass, plates)")
-    p.add_argument("--actuators", default=str(DEFAULT_ACTUATORS),
-                   help="actuator catalogue YAML (default: config/actuators.yaml)")
-    p.add_argument("--report", help="write sizing.md and CSV files to this directory")
-    p.add_argument("--plots", help="write PNG plots to this directory")
-    p.add_argument("--truth", action="store_true",
-                   help="size from the bag's /truth/joint_torques (synthetic bags)")
-    p.add_argument("--safety-factor", type=float, help="override the catalogue's")
-    p.add_argument("--window", type=float, help="cycle length (s) when no heel strike is known")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.set_defaults(func=cmd_size)
-    return p
