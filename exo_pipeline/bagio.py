@@ -13,6 +13,7 @@ from rosbags.highlevel import AnyReader, AnyReaderError
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2.errors import ReaderError, WriterError
 
+from exo_msgs_py.cdr_arrays import Encoder, Records, TopicArrays, decode
 from exo_msgs_py.convert import fill_stamp, float_field, sec_to_ns, stamp_to_ns
 from exo_msgs_py.typestore import get_typestore
 from exo_pipeline.errors import BagError
@@ -65,6 +66,78 @@ class RawMessage:
     msgtype: str
     log_ns: int
     raw: bytes
+
+
+@dataclass
+class RawTopic:
+    """Every record of one topic and type, in bag order: bag times (ns) and CDR bytes, with
+    the type store the bag is read with (its own message definitions).
+    """
+
+    path: Path
+    topic: str
+    msgtype: str
+    log_ns: np.ndarray
+    records: Records
+    typestore: Any
+
+    def __len__(self) -> int:
+        return len(self.records)
+
+    def decode(self) -> TopicArrays:
+        """The records decoded at array speed (:func:`exo_msgs_py.cdr_arrays.decode`); those
+        it cannot take are in ``rest``.
+        """
+        return decode(self.typestore, self.msgtype, self.records)
+
+    def message(self, i: int) -> BagMessage:
+        """Record ``i`` deserialized by rosbags (BagError when it does not decode)."""
+        try:
+            msg = self.typestore.deserialize_cdr(self.records.record(i), self.msgtype)
+        except Exception as exc:
+            raise BagError(
+                f"{self.path}: cannot decode a {self.msgtype} on {self.topic}: {exc}"
+            ) from exc
+        return BagMessage(self.topic, self.msgtype, int(self.log_ns[i]), msg)
+
+    def messages(self, rows: Sequence[int] | np.ndarray | None = None) -> Iterator[BagMessage]:
+        """The records ``rows`` (all by default) deserialized by rosbags, in order."""
+        for i in range(len(self)) if rows is None else rows:
+            yield self.message(int(i))
+
+    def stamps(self, arrays: TopicArrays) -> np.ndarray:
+        """Header stamps (s) of the decoded records, the bag time where a stamp is zero (as
+        :attr:`BagMessage.stamp`).
+        """
+        ns = arrays.stamps_ns()
+        return np.where(ns != 0, ns, self.log_ns[arrays.index]) * 1e-9
+
+
+def read_topics(path: str | Path, topics: Sequence[str] | None = None) -> list[RawTopic]:
+    """Every topic (of ``topics``, all when None) as raw records, one pass over the bag;
+    a topic recorded with two types gives two entries.
+    """
+    path = _checked(path)
+    bufs: dict[tuple[str, str], tuple[bytearray, list[int], list[int]]] = {}
+    try:
+        with AnyReader([path], default_typestore=get_typestore()) as reader:
+            conns = [c for c in reader.connections if topics is None or c.topic in topics]
+            key = {c.id: (c.topic, c.msgtype) for c in conns}
+            for k in key.values():
+                bufs.setdefault(k, (bytearray(), [], []))
+            for conn, log_ns, raw in reader.messages(connections=conns):
+                buf, lengths, times = bufs[key[conn.id]]
+                buf += raw
+                lengths.append(len(raw))
+                times.append(log_ns)
+            store = reader.typestore
+    except (AnyReaderError, ReaderError, FileNotFoundError) as exc:
+        raise BagError(f"cannot read bag {path}: {exc}") from exc
+    return [
+        RawTopic(path, topic, msgtype, np.array(times, np.int64),
+                 Records(np.frombuffer(buf, np.uint8), np.array(lengths, np.int64)), store)
+        for (topic, msgtype), (buf, lengths, times) in bufs.items()
+    ]
 
 
 def _connections_messages(
@@ -131,6 +204,30 @@ class BagWriter:
             fill_stamp(msg.header.stamp, ns)
         log_ns = ns if log_t is None else sec_to_ns(log_t)
         self._writer.write(conn, log_ns, self._ts.serialize_cdr(msg, msgtype))
+
+
+    def encoder(self, msgtype: str, template: Any) -> Encoder:
+        """An :class:`~exo_msgs_py.cdr_arrays.Encoder` of ``msgtype`` with the strings and
+        array lengths of ``template`` (a message from :meth:`new`).
+        """
+        return Encoder(self._ts, msgtype, template)
+
+    def write_raw(self, topic: str, msgtype: str, log_ns: int, data: bytes) -> None:
+        """Write one serialized message (bag time ``log_ns``)."""
+        conn = self._conns.get(topic)
+        if conn is None:
+            conn = self._writer.add_connection(topic, msgtype, typestore=self._ts)
+            self._conns[topic] = conn
+        self._writer.write(conn, log_ns, data)
+
+
+def stamp_fields(t: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """Nanoseconds (as :func:`~exo_msgs_py.convert.sec_to_ns` rounds) and the
+    ``header.stamp`` fields of stamps ``t`` (s), for :meth:`Encoder.encode`.
+    """
+    ns = np.rint(np.asarray(t, np.float64) * 1e9).astype(np.int64)
+    sec, nanosec = np.divmod(ns, 1_000_000_000)
+    return ns, {"header.stamp.sec": sec, "header.stamp.nanosec": nanosec}
 
 
 @contextmanager

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from tqdm import tqdm
@@ -17,7 +18,16 @@ from exo_dynamics.model import BASE, COORDINATES, JOINTS
 from exo_msgs_py import topics
 from exo_msgs_py.convert import ESTIMATE_FIELDS
 from exo_pipeline import plausibility, wearable_torques
-from exo_pipeline.bagio import BagError, BagWriter, open_writer, read_bag, set_floats
+from exo_pipeline.bagio import (
+    BagError,
+    BagWriter,
+    RawTopic,
+    open_writer,
+    read_bag,
+    read_topics,
+    set_floats,
+    stamp_fields,
+)
 from exo_pipeline.config import PipelineConfig
 from exo_pipeline.errors import ProcessError
 from exo_pipeline.gait_outputs import gait_outputs, write_gait
@@ -82,21 +92,87 @@ def load_trial(bag: str | Path, cfg: PipelineConfig) -> Trial:
         name: PlateBuffer(name, topics.forceplate_wrench(name), stats, cfg.grf.max_gap)
         for name in cfg.plates
     }
-    t_list: list[float] = []
-    z_list: list[np.ndarray] = []
     upstream: list[Estimate] | None = [] if cfg.kinematics_topic else None
-    guard = StampGuard()
     ignored: dict[str, int] = {}
     sensors = SensorInputs.create(cfg, stats)  # IMU or marker input, by kinematics.source
+    if sensors is not None:
+        return _load_sensor_trial(bag, cfg, stats, plates, upstream, sensors)
+    guard = StampGuard()
+    t_parts: list[np.ndarray] = []
+    z_parts: list[np.ndarray] = []
+    for rt in read_topics(bag):
+        topic, msgtype = rt.topic, rt.msgtype
+        if topic == topics.JOINT_STATES_MEASURED and msgtype == JOINT_STATE:
+            arrays = rt.decode()
+            if not arrays.rest.size and "position" in arrays.fields and len(
+                names := arrays.groups("name")
+            ) == 1:
+                t_k, z_k = joints.parse_many(rt.stamps(arrays), names[0][0],
+                                             arrays.fields["position"])
+                t_parts.append(t_k)
+                z_parts.append(z_k)
+                continue
+            for m in rt.messages():
+                z = joints.parse(m.stamp, list(m.msg.name), list(m.msg.position))
+                if z is not None:
+                    t_parts.append(np.array([m.stamp]))
+                    z_parts.append(z[None, :])
+        elif upstream is not None and topic == cfg.kinematics_topic:
+            for m in rt.messages():
+                est = _upstream_estimate(m.msg, m.stamp, guard, stats, topic)
+                if est is not None:
+                    upstream.append(est)
+        elif msgtype == WRENCH and (plate := topics.forceplate_of_topic(topic)) is not None:
+            if plate not in plates:
+                stats.received[topic] += len(rt)
+                stats.reject(
+                    topic, f"plate {plate!r} has no pose in config (forceplates.{plate})",
+                    len(rt),
+                )
+                _check_decodes(rt)
+                continue
+            arrays = rt.decode()
+            if not arrays.rest.size:
+                f = arrays.fields
+                wrench = np.column_stack([f[f"wrench.{v}.{a}"] for v in ("force", "torque")
+                                          for a in "xyz"])
+                plates[plate].add_many(rt.stamps(arrays), wrench)
+                continue
+            for m in rt.messages():
+                w = m.msg.wrench
+                plates[plate].add(
+                    m.stamp, (w.force.x, w.force.y, w.force.z),
+                    (w.torque.x, w.torque.y, w.torque.z),
+                )
+        else:
+            ignored[topic] = ignored.get(topic, 0) + len(rt)
+            _check_decodes(rt)
+    t = np.concatenate(t_parts) if t_parts else np.zeros(0)
+    z = np.concatenate(z_parts) if z_parts else np.zeros((0, len(COORDINATES)))
+    return Trial(t, z, upstream, plates, stats, ignored)
+
+
+def _check_decodes(rt: RawTopic) -> None:
+    """Raise BagError, as reading every message would, when a record does not decode."""
+    for _ in rt.messages(rt.decode().rest):
+        pass
+
+
+def _load_sensor_trial(
+    bag: str | Path,
+    cfg: PipelineConfig,
+    stats: InputStats,
+    plates: dict[str, PlateBuffer],
+    upstream: list[Estimate] | None,
+    sensors: SensorInputs,
+) -> Trial:
+    """:func:`load_trial` for IMU or marker kinematics: message by message, in bag order."""
+    guard = StampGuard()
+    ignored: dict[str, int] = {}
     for m in read_bag(bag):
-        if sensors is not None and sensors.accept(m):
+        if sensors.accept(m):
             continue
-        if sensors is None and m.topic == topics.JOINT_STATES_MEASURED and m.msgtype == JOINT_STATE:
-            z = joints.parse(m.stamp, list(m.msg.name), list(m.msg.position))
-            if z is not None:
-                t_list.append(m.stamp)
-                z_list.append(z)
-        elif upstream is not None and m.topic == cfg.kinematics_topic:
+        if upstream is not None and m.topic == cfg.kinematics_topic:
             est = _upstream_estimate(m.msg, m.stamp, guard, stats, m.topic)
             if est is not None:
                 upstream.append(est)
@@ -113,12 +189,8 @@ def load_trial(bag: str | Path, cfg: PipelineConfig) -> Trial:
             )
         else:
             ignored[m.topic] = ignored.get(m.topic, 0) + 1
-    if sensors is not None:
-        t_s, z_s, imu_trial = sensors.finish(cfg.biped())
-        return Trial(t_s, z_s, upstream, plates, stats, ignored, imu_trial)
-    t = np.array(t_list)
-    z = np.array(z_list).reshape(-1, len(COORDINATES))
-    return Trial(t, z, upstream, plates, stats, ignored)
+    t_s, z_s, imu_trial = sensors.finish(cfg.biped())
+    return Trial(t_s, z_s, upstream, plates, stats, ignored, imu_trial)
 
 
 def _upstream_estimate(
@@ -225,31 +297,40 @@ def process_trial(trial: Trial, cfg: PipelineConfig, show_progress: bool = False
 
 
 def write_outputs(w: BagWriter, res: Result) -> None:
-    """Write /exo/joint_states, /exo/joint_state_estimate and /exo/joint_torques."""
+    """Write /exo/joint_states, /exo/joint_state_estimate and /exo/joint_torques, each topic
+    encoded from arrays at once, the messages in frame order.
+    """
+    if not res.estimates:
+        return
     names = list(COORDINATES)
     reorder = [COORDINATES.index(c) for c in TORQUE_NAMES]
-    nan = np.full(len(names), np.nan)
-    for est, tau in zip(res.estimates, res.tau, strict=True):
-        js = w.new(JOINT_STATE)
-        js.name = names
-        set_floats(js, position=est.q, velocity=est.qd, effort=nan)
-        w.write(topics.JOINT_STATES, JOINT_STATE, est.t, js)
-        je = w.new(ESTIMATE)
-        je.name = names
-        set_floats(
-            je,
-            position=est.q,
-            velocity=est.qd,
-            acceleration=est.qdd,
-            position_variance=est.var_q,
-            velocity_variance=est.var_qd,
-            acceleration_variance=est.var_qdd,
-        )
-        w.write(topics.JOINT_STATE_ESTIMATE, ESTIMATE, est.t, je)
-        jt = w.new(JOINT_STATE)
-        jt.name = list(TORQUE_NAMES)
-        set_floats(jt, position=est.q[reorder], velocity=est.qd[reorder], effort=tau[reorder])
-        w.write(topics.JOINT_TORQUES, JOINT_STATE, est.t, jt)
+    cols = {f: np.array([getattr(e, f) for e in res.estimates], np.float64)
+            for f in ("q", "qd", "qdd", "var_q", "var_qd", "var_qdd")}
+    ns, stamp = stamp_fields(np.array([e.t for e in res.estimates]))
+    n = ns.size
+    zeros = np.zeros(len(names))
+
+    def template(msgtype: str, names: list[str], fields: Sequence[str]) -> Any:
+        msg = set_floats(w.new(msgtype), **dict.fromkeys(fields, zeros))
+        msg.name = names
+        return msg
+
+    arrays3 = ("position", "velocity", "effort")
+    js = w.encoder(JOINT_STATE, template(JOINT_STATE, names, arrays3)).encode(
+        n, **stamp, position=cols["q"], velocity=cols["qd"], effort=np.full(len(names), np.nan)
+    )
+    je = w.encoder(ESTIMATE, template(ESTIMATE, names, ESTIMATE_FIELDS)).encode(
+        n, **stamp, **{f: cols[k] for f, k in zip(
+            ESTIMATE_FIELDS, ("q", "qd", "qdd", "var_q", "var_qd", "var_qdd"), strict=True)}
+    )
+    jt = w.encoder(JOINT_STATE, template(JOINT_STATE, list(TORQUE_NAMES), arrays3)).encode(
+        n, **stamp, position=cols["q"][:, reorder], velocity=cols["qd"][:, reorder],
+        effort=np.asarray(res.tau, np.float64)[:, reorder],
+    )
+    for k, log_ns in enumerate(ns.tolist()):
+        w.write_raw(topics.JOINT_STATES, JOINT_STATE, log_ns, js[k])
+        w.write_raw(topics.JOINT_STATE_ESTIMATE, ESTIMATE, log_ns, je[k])
+        w.write_raw(topics.JOINT_TORQUES, JOINT_STATE, log_ns, jt[k])
 
 
 def write_csv(directory: str | Path, res: Result) -> list[Path]:

@@ -117,6 +117,23 @@ class StampGuard:
         self.last = t
         return None
 
+    def accepts_all(self, t: np.ndarray) -> bool:
+        """True, with ``t`` (s, in order) taken as :meth:`check` would take each, when every
+        stamp is accepted: finite, rising, none more than ``horizon`` after the one before
+        (or the last accepted). False, with nothing changed, otherwise.
+        """
+        if not t.size:
+            return True
+        first = np.diff(t, prepend=t[0] if self.last is None else self.last)
+        if self.last is None:
+            first[0] = 1.0  # the first stamp of a stream is taken when finite
+        if not (np.all(np.isfinite(t)) and np.all(first > 0.0)
+                and np.all(first <= self.horizon)):
+            return False
+        self._ahead.clear()
+        self.last = float(t[-1])
+        return True
+
 
 @dataclass
 class JointInput:
@@ -186,6 +203,34 @@ class JointInput:
         st.used[self.topic] += 1
         return z
 
+    def parse_many(
+        self, t: np.ndarray, names: Sequence[str], positions: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`parse` over a whole topic whose samples share ``names`` (``positions``:
+        ``(N, len(names))``); (stamps, coordinates ``(M, 9)``) of the samples used. The same
+        counts as :meth:`parse` sample by sample, which it falls back to unless every sample
+        is used (finite values, accepted stamps).
+        """
+        names = tuple(names)
+        mapping = self._map(names) if positions.shape[1:] == (len(names),) else None
+        if mapping is not None and mapping[0].size and t.size:
+            cols, rows, unknown = mapping
+            vals = positions[:, cols]
+            if np.all(np.isfinite(vals)) and self.guard.accepts_all(t):
+                st = self.stats
+                st.received[self.topic] += t.size
+                for name in unknown:
+                    st.notes[f"{self.topic}: unknown joint name {name!r} ignored"] += t.size
+                z = np.full((t.size, len(COORDINATES)), np.nan)
+                z[:, rows] = vals
+                st.used[self.topic] += t.size
+                return t.copy(), z
+        kept = [(float(tk), self.parse(float(tk), names, p)) for tk, p in zip(t, positions,
+                                                                              strict=True)]
+        kept = [(tk, z) for tk, z in kept if z is not None]
+        return (np.array([tk for tk, _ in kept]),
+                np.array([z for _, z in kept]).reshape(-1, len(COORDINATES)))
+
 
 @dataclass
 class PlateBuffer:
@@ -219,6 +264,19 @@ class PlateBuffer:
         self.w.append(wrench)
         self.stats.used[self.topic] += 1
         return True
+
+    def add_many(self, t: np.ndarray, wrench: np.ndarray) -> None:
+        """:meth:`add_wrench` over a whole topic (``wrench``: ``(N, 6)``), at array speed
+        when every sample is taken, else sample by sample (the same counts either way).
+        """
+        if t.size and np.all(np.isfinite(wrench)) and self.guard.accepts_all(t):
+            self.stats.received[self.topic] += t.size
+            self.t.extend(t.tolist())
+            self.w.extend(map(tuple, wrench.tolist()))
+            self.stats.used[self.topic] += t.size
+            return
+        for tk, w in zip(t.tolist(), wrench.tolist(), strict=True):
+            self.add_wrench(tk, tuple(w))
 
     def at(self, t: float) -> tuple[np.ndarray, np.ndarray] | None:
         """(force, moment) at time ``t``, linear between the bracketing samples; None when
