@@ -270,6 +270,8 @@ def joint_stats(t: ArrayLike, tau: ArrayLike, qd: ArrayLike) -> JointStats:
     pos_w, neg_w = _clipped_work(t, p)
     abs_tau, abs_qd = np.abs(tau), np.abs(qd)
     rms = np.sqrt(_trapz(tau**2, t) / span) if span > 0 else float(abs_tau[0])
+    (p95_tau, p99_tau), (p95_qd, p99_qd) = (np.percentile(x, (95, 99)).tolist()
+                                            for x in (abs_tau, abs_qd))
     return JointStats(
         peak_torque=float(abs_tau.max()),
         rms_torque=float(rms),
@@ -281,12 +283,62 @@ def joint_stats(t: ArrayLike, tau: ArrayLike, qd: ArrayLike) -> JointStats:
         mean_negative_power=neg_w / span if span > 0 else 0.0,
         positive_work=pos_w,
         negative_work=neg_w,
-        p95_torque=float(np.percentile(abs_tau, 95)),
-        p99_torque=float(np.percentile(abs_tau, 99)),
-        p95_speed=float(np.percentile(abs_qd, 95)),
-        p99_speed=float(np.percentile(abs_qd, 99)),
+        p95_torque=p95_tau,
+        p99_torque=p99_tau,
+        p95_speed=p95_qd,
+        p99_speed=p99_qd,
         duration=span,
     )
+
+
+def prefix_stats(t: ArrayLike, tau: ArrayLike, qd: ArrayLike, ks: Sequence[int]
+                 ) -> list[JointStats]:
+    """``joint_stats(t[:k], tau[:k], qd[:k])`` for every ``k`` of ``ks``, from running
+    maxima and cumulative sums computed once over the trial (the sums differ from
+    :func:`joint_stats`' by rounding only); the percentiles are taken per prefix.
+    """
+    t, tau, qd = (np.asarray(x, dtype=float) for x in (t, tau, qd))
+    ok = np.isfinite(t) & np.isfinite(tau) & np.isfinite(qd)
+    count = np.concatenate([[0], np.cumsum(ok)])  # usable samples among the first k
+    t, tau, qd = t[ok], tau[ok], qd[ok]
+    p = tau * qd
+    abs_tau, abs_qd = np.abs(tau), np.abs(qd)
+    run = {name: f.accumulate(x) if x.size else x for name, f, x in (
+        ("tau", np.maximum, abs_tau), ("qd", np.maximum, abs_qd), ("p", np.maximum, np.abs(p)),
+        ("p_max", np.maximum, p), ("p_min", np.minimum, p))}
+    dt = np.diff(t)
+    pos, neg = interval_work(p[:-1], p[1:], dt)
+    sums = {name: np.concatenate([[0.0], np.cumsum(x)]) for name, x in (
+        ("sq", 0.5 * (tau[1:] ** 2 + tau[:-1] ** 2) * dt), ("pos", pos), ("neg", neg))}
+    out = []
+    for k in ks:
+        m = int(count[min(max(int(k), 0), count.size - 1)])
+        if m == 0:
+            out.append(JointStats(*([float("nan")] * 14), duration=0.0))
+            continue
+        span = float(t[m - 1] - t[0])
+        pos_w, neg_w = float(sums["pos"][m - 1]), float(sums["neg"][m - 1])
+        rms = np.sqrt(float(sums["sq"][m - 1]) / span) if span > 0 else float(abs_tau[0])
+        (p95_tau, p99_tau), (p95_qd, p99_qd) = (np.percentile(x[:m], (95, 99)).tolist()
+                                                for x in (abs_tau, abs_qd))
+        out.append(JointStats(
+            peak_torque=float(run["tau"][m - 1]),
+            rms_torque=float(rms),
+            peak_speed=float(run["qd"][m - 1]),
+            peak_power=float(run["p"][m - 1]),
+            peak_positive_power=float(max(run["p_max"][m - 1], 0.0)),
+            peak_negative_power=float(min(run["p_min"][m - 1], 0.0)),
+            mean_positive_power=pos_w / span if span > 0 else 0.0,
+            mean_negative_power=neg_w / span if span > 0 else 0.0,
+            positive_work=pos_w,
+            negative_work=neg_w,
+            p95_torque=p95_tau,
+            p99_torque=p99_tau,
+            p95_speed=p95_qd,
+            p99_speed=p99_qd,
+            duration=span,
+        ))
+    return out
 
 
 def stats_mean_sd(items: Sequence[JointStats]) -> tuple[JointStats, JointStats]:

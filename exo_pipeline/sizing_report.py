@@ -20,6 +20,7 @@ from exo_dynamics.actuator_sizing import (
     leg_of,
     load_actuators,
     motor_demand,
+    prefix_stats,
     select_motor_prefixes,
     size_actuators,
 )
@@ -112,11 +113,13 @@ def write_sizing(w: BagWriter, t: np.ndarray, tau: np.ndarray, qd: np.ndarray,
         # Motor searches for every prefix in one pass, per-cycle statistics computed once.
         sel = {j: select_motor_prefixes(t, tau[:, i], qd[:, i], qdd[:, i], settings, ks)
                for i, j in enumerate(JOINTS)}
+        whole = [prefix_stats(t, tau[:, i], qd[:, i], ks) for i in range(len(JOINTS))]
         cache: dict = {}
         for m, (end, k) in enumerate(zip(ends, ks, strict=True)):
             part = {leg: np.asarray(e)[np.asarray(e) <= end] for leg, e in events.items()}
             sz = size_actuators(t[:k], tau[:k], qd[:k], qdd[:k], JOINTS, settings, part,
-                                selections={j: sel[j][m] for j in JOINTS}, cycle_cache=cache)
+                                selections={j: sel[j][m] for j in JOINTS}, cycle_cache=cache,
+                                whole=[w_j[m] for w_j in whole])
             w.write(topics.ACTUATOR_SIZING, SIZING_MSG, float(end),
                     fill_message(w.new(SIZING_MSG), sz))
     w.write(topics.ACTUATOR_SIZING, SIZING_MSG, float(t[-1]),

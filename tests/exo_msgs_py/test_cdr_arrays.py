@@ -13,6 +13,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from exo_msgs_py import cdr_arrays as ca
+from exo_msgs_py.typestore import get_typestore as get_ts
 from exo_pipeline.bagio import read_topics
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -53,7 +54,7 @@ def test_changing_names_frame_id_and_endianness() -> None:
     mt = "sensor_msgs/msg/JointState"
     other = ts.deserialize_cdr(raws[5], mt)
     other.header.frame_id = "lab"
-    other.name = list(other.name[:-1]) + ["extra_joint"]
+    other.name = [*other.name[:-1], "extra_joint"]
     big = ts.serialize_cdr(ts.deserialize_cdr(raws[7], mt), mt, little_endian=False)
     mixed = [*raws[:10], bytes(ts.serialize_cdr(other, mt)), bytes(big), *raws[10:]]
     arrays = ca.decode(ts, mt, mixed)
@@ -75,7 +76,8 @@ def test_sequences_of_another_length_are_not_mixed() -> None:
     short.velocity, short.effort = short.velocity[:2], short.effort[:2]
     arrays = ca.decode(ts, mt, [*raws[:5], bytes(ts.serialize_cdr(short, mt)), *raws[5:]])
     assert "position" not in arrays.fields
-    assert len(arrays) == 41 and not arrays.rest.size
+    assert len(arrays) == 41
+    assert not arrays.rest.size
     assert "header.stamp.sec" in arrays.fields
 
 
@@ -121,3 +123,62 @@ def test_wrench_fields_are_columns() -> None:
     assert arrays.fields["wrench.torque.x"].shape == (len(rt),)
     ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
     assert arrays.stamps_ns()[17] == ns
+
+
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_encoded_topics_read_back_exactly(tmp_path: Path, storage: str) -> None:
+    """Whole topics encoded from arrays (NaN, infinities, -0.0 among the values) are the
+    bytes rosbags serializes message by message, and rosbags reads back every value.
+    """
+    from exo_pipeline.bagio import open_writer, read_bag, set_floats, stamp_fields
+
+    rng = np.random.default_rng(3)
+    n, names = 50, [f"j{i}" for i in range(7)]
+    values = {f: rng.normal(size=(n, 7)) for f in ("position", "velocity", "effort")}
+    values["position"][3, 2], values["velocity"][4] = np.nan, -0.0
+    values["effort"][5, 1] = np.inf
+    t = 1.7e9 + np.cumsum(rng.uniform(1e-3, 2e-2, n))
+    ns, stamp = stamp_fields(t)
+    wrench = {f"wrench.{v}.{a}": rng.normal(size=n) for v in ("force", "torque") for a in "xyz"}
+    with open_writer(tmp_path / "b", storage) as w:
+        js = set_floats(w.new("sensor_msgs/msg/JointState"), **dict.fromkeys(values, np.zeros(7)))
+        js.name = names
+        raws = w.encoder("sensor_msgs/msg/JointState", js).encode(n, **stamp, **values)
+        tmpl = w.new("geometry_msgs/msg/WrenchStamped")
+        tmpl.header.frame_id = "plate_a"
+        wraws = w.encoder("geometry_msgs/msg/WrenchStamped", tmpl).encode(n, **stamp, **wrench)
+        for k in range(n):
+            w.write_raw("/js", "sensor_msgs/msg/JointState", int(ns[k]), raws[k])
+            w.write_raw("/w", "geometry_msgs/msg/WrenchStamped", int(ns[k]), wraws[k])
+    got = {"/js": [], "/w": []}
+    for m in read_bag(tmp_path / "b"):
+        got[m.topic].append(m)
+    assert [len(v) for v in got.values()] == [n, n]
+    ts = get_ts()
+    for k, m in enumerate(got["/js"]):
+        assert m.log_ns == ns[k]
+        assert list(m.msg.name) == names
+        assert m.msg.header.stamp.sec * 10**9 + m.msg.header.stamp.nanosec == ns[k]
+        for f, v in values.items():
+            assert getattr(m.msg, f).tobytes() == v[k].tobytes(), f
+        assert bytes(ts.serialize_cdr(m.msg, m.msgtype)) == raws[k]
+    for k, m in enumerate(got["/w"]):
+        assert m.msg.header.frame_id == "plate_a"
+        for path, v in wrench.items():
+            assert ca._value(m.msg, path) == v[k]
+        assert bytes(ts.serialize_cdr(m.msg, m.msgtype)) == wraws[k]
+
+
+def test_encoder_refuses_out_of_range_and_unknown_fields() -> None:
+    ts = get_ts()
+    enc = ca.Encoder(ts, "geometry_msgs/msg/WrenchStamped",
+                     ts.types["geometry_msgs/msg/WrenchStamped"](
+                         ts.types["std_msgs/msg/Header"](
+                             ts.types["builtin_interfaces/msg/Time"](0, 0), ""),
+                         ts.types["geometry_msgs/msg/Wrench"](
+                             ts.types["geometry_msgs/msg/Vector3"](0.0, 0.0, 0.0),
+                             ts.types["geometry_msgs/msg/Vector3"](0.0, 0.0, 0.0))))
+    with pytest.raises(ValueError, match="out of range"):
+        enc.encode(2, **{"header.stamp.sec": np.array([0, 2**31])})
+    with pytest.raises(KeyError):
+        enc.encode(1, wrench=np.zeros(1))
