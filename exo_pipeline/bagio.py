@@ -122,6 +122,15 @@ def read_topics(path: str | Path, topics: Sequence[str] | None = None) -> list[R
     try:
         with AnyReader([path], default_typestore=get_typestore()) as reader:
             conns = [c for c in reader.connections if topics is None or c.topic in topics]
+            store = reader.typestore
+            fast = _mcap_topics(path, conns, topics)
+            if fast is not None:
+                return [
+                    RawTopic(path, topic, msgtype, log_ns,
+                             Records(np.frombuffer(data, np.uint8), np.array(lengths, np.int64)),
+                             store)
+                    for (topic, msgtype), (log_ns, lengths, data) in fast.items()
+                ]
             key = {c.id: (c.topic, c.msgtype) for c in conns}
             for k in key.values():
                 bufs.setdefault(k, (bytearray(), [], []))
@@ -130,7 +139,6 @@ def read_topics(path: str | Path, topics: Sequence[str] | None = None) -> list[R
                 buf += raw
                 lengths.append(len(raw))
                 times.append(log_ns)
-            store = reader.typestore
     except (AnyReaderError, ReaderError, FileNotFoundError) as exc:
         raise BagError(f"cannot read bag {path}: {exc}") from exc
     return [
@@ -138,6 +146,26 @@ def read_topics(path: str | Path, topics: Sequence[str] | None = None) -> list[R
                  Records(np.frombuffer(buf, np.uint8), np.array(lengths, np.int64)), store)
         for (topic, msgtype), (buf, lengths, times) in bufs.items()
     ]
+
+
+def _mcap_topics(path: Path, conns: Sequence[Any], topics: Sequence[str] | None
+                 ) -> dict[tuple[str, str], tuple[np.ndarray, list[int], bytes]] | None:
+    """:func:`exo_pipeline.mcap_raw.read` of a folder's only mcap file, when it finds the
+    very topics, types and message counts rosbags lists (else None: rosbags reads it).
+    """
+    from exo_pipeline import mcap_raw
+
+    files = sorted(path.glob("*.mcap")) if path.is_dir() else []
+    if len(files) != 1:
+        return None
+    found = mcap_raw.read(files[0], topics)
+    if found is None:
+        return None
+    want: dict[tuple[str, str], int] = {}
+    for c in conns:
+        want[c.topic, c.msgtype] = want.get((c.topic, c.msgtype), 0) + c.msgcount
+    got = {k: len(v[1]) for k, v in found.items()}
+    return found if got == want else None
 
 
 def _connections_messages(

@@ -155,28 +155,53 @@ def kinematic_events(biped: Biped, t: np.ndarray, q: np.ndarray) -> list[ge.Gait
 
 
 def write_gait(w: Any, g: GaitOutputs) -> None:
-    """Write ``/exo/gait_events`` and ``/exo/gait_phase`` with a ``BagWriter``."""
+    """Write ``/exo/gait_events`` and ``/exo/gait_phase`` with a ``BagWriter`` (the phases
+    encoded from arrays, one template per set of strings).
+    """
+    from exo_pipeline.bagio import stamp_fields  # lazy: keeps this module free of rosbags
+
     for e in g.events:
         m = w.new(GAIT_EVENT)
         m.leg, m.event, m.source, m.latency = e.leg, e.event, e.source, float(e.latency)
         fill_stamp(m.event_time, sec_to_ns(max(e.time, 0.0)))
         w.write(topics.GAIT_EVENTS, GAIT_EVENT, max(e.detected, 0.0), m)
-    for k, t in enumerate(g.t):
+    if not g.t.size:
+        return
+    legs = list(ge.LEGS) if g.phases else []
+    n = g.t.size
+    frac = np.zeros(n)
+    act_phase = [""] * n
+    if g.activity == "sit_to_stand":
+        act_phase = [ss.phase_at(g.sts, float(t)) for t in g.t]
+        frac = np.array([_sts_fraction(g.sts, float(t)) for t in g.t], float)
+    elif g.activity == "walking":
+        act_phase = ["walking"] * n
+    phase = [tuple(g.phases[leg][k].phase for leg in legs) for k in range(n)]
+    sub = [tuple(g.phases[leg][k].sub_phase for leg in legs) for k in range(n)]
+    cycle = np.array([[g.phases[leg][k].cycle_fraction for leg in legs] for k in range(n)],
+                     float).reshape(n, len(legs))
+    stride = np.array([[g.phases[leg][k].stride_time for leg in legs] for k in range(n)],
+                      float).reshape(n, len(legs))
+    ns, stamp = stamp_fields(g.t)
+    cadence = float(g.cadence) if np.isfinite(g.cadence) else 0.0
+    groups: dict[tuple, list[int]] = {}
+    for k, key in enumerate(zip(act_phase, phase, sub, strict=True)):
+        groups.setdefault(key, []).append(k)
+    raws: list[bytes] = [b""] * n
+    for (a_phase, ph, sp), rows in groups.items():
         m = w.new(GAIT_PHASE)
-        m.activity = g.activity
-        if g.activity == "sit_to_stand":
-            m.activity_phase = ss.phase_at(g.sts, float(t))
-            m.activity_fraction = _sts_fraction(g.sts, float(t))
-        elif g.activity == "walking":
-            m.activity_phase, m.activity_fraction = "walking", 0.0
-        legs = list(ge.LEGS) if g.phases else []
-        m.leg = legs
-        m.phase = [g.phases[leg][k].phase for leg in legs]
-        m.sub_phase = [g.phases[leg][k].sub_phase for leg in legs]
-        m.cycle_fraction = np.array([g.phases[leg][k].cycle_fraction for leg in legs], float)
-        m.stride_time = np.array([g.phases[leg][k].stride_time for leg in legs], float)
-        m.cadence = float(g.cadence) if np.isfinite(g.cadence) else 0.0
-        w.write(topics.GAIT_PHASE, GAIT_PHASE, float(t), m)
+        m.activity, m.activity_phase = g.activity, a_phase
+        m.leg, m.phase, m.sub_phase = legs, list(ph), list(sp)
+        m.cycle_fraction = m.stride_time = np.zeros(len(legs))
+        idx = np.array(rows)
+        encoded = w.encoder(GAIT_PHASE, m).encode(
+            idx.size, **{k: v[idx] for k, v in stamp.items()}, activity_fraction=frac[idx],
+            cycle_fraction=cycle[idx], stride_time=stride[idx], cadence=cadence,
+        )
+        for k, raw in zip(rows, encoded, strict=True):
+            raws[k] = raw
+    for log_ns, raw in zip(ns.tolist(), raws, strict=True):
+        w.write_raw(topics.GAIT_PHASE, GAIT_PHASE, log_ns, raw)
 
 
 def _sts_fraction(b: dict[str, float], t: float) -> float:

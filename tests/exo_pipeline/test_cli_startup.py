@@ -53,4 +53,4 @@ def test_lazy_command_runs_its_module() -> None:
 
 
 def test_seed_names_match_the_seeds() -> None:
-    assert seeds_cmd.SEED_NAMES == tuple(SEEDS)
+    assert tuple(SEEDS) == seeds_cmd.SEED_NAMES
