@@ -106,7 +106,9 @@ def write_sizing(w: BagWriter, t: np.ndarray, tau: np.ndarray, qd: np.ndarray,
     """``/exo/actuator_sizing`` after every completed right-leg cycle (statistics of the
     cycles so far) and a final message at the last sample; returns the final sizing.
     """
-    final = _relabel(size_actuators(t, tau, qd, qdd, JOINTS, settings, events), how)
+    cache: dict = {}  # per-cycle statistics, computed once for the final and every prefix
+    final = _relabel(size_actuators(t, tau, qd, qdd, JOINTS, settings, events,
+                                    cycle_cache=cache), how)
     if events and len(final.joints[0].cycles) > 1:
         ends = [end for _, end in final.joints[0].cycles[:-1]]
         ks = [min(int(np.searchsorted(t, end)) + 1, t.size) for end in ends]  # at/after end
@@ -114,7 +116,6 @@ def write_sizing(w: BagWriter, t: np.ndarray, tau: np.ndarray, qd: np.ndarray,
         sel = {j: select_motor_prefixes(t, tau[:, i], qd[:, i], qdd[:, i], settings, ks)
                for i, j in enumerate(JOINTS)}
         whole = [prefix_stats(t, tau[:, i], qd[:, i], ks) for i in range(len(JOINTS))]
-        cache: dict = {}
         for m, (end, k) in enumerate(zip(ends, ks, strict=True)):
             part = {leg: np.asarray(e)[np.asarray(e) <= end] for leg, e in events.items()}
             sz = size_actuators(t[:k], tau[:k], qd[:k], qdd[:k], JOINTS, settings, part,
