@@ -61,11 +61,22 @@ def read(file: Path, topics: Collection[str] | None
             for cid, (log_ns, offsets, lengths) in found.items():
                 if cid in keys:
                     cols.setdefault(cid, []).append(
-                        (log_ns, chunk.chunk_start_offset, offsets, lengths, buf))
+                        (log_ns, chunk.chunk_start_offset, offsets, lengths,
+                         _extract(buf, offsets, lengths)))
+            del data, buf  # only the message bytes are kept, chunk by chunk
     out = {key: (np.zeros(0, np.int64), [], b"") for key in keys.values()}
-    for cid, parts in cols.items():
-        out[keys[cid]] = _join(parts)
+    for cid in list(cols):
+        out[keys[cid]] = _join(cols.pop(cid))
     return out
+
+
+def _extract(buf: np.ndarray, offsets: np.ndarray, lengths: np.ndarray) -> bytes:
+    """The data of the messages at ``offsets`` (``lengths`` bytes each), back to back."""
+    if lengths.size and np.all(lengths == lengths[0]):
+        return buf[(offsets + _HEAD)[:, None] + np.arange(int(lengths[0]))].tobytes()
+    view = memoryview(buf)
+    return b"".join([view[a : a + b] for a, b in zip((offsets + _HEAD).tolist(),
+                                                      lengths.tolist(), strict=True)])
 
 
 def _u64(buf: np.ndarray, at: np.ndarray) -> np.ndarray:
@@ -109,7 +120,7 @@ def _messages(data: bytes, index: bytes
     return out if pos == len(index) else None
 
 
-def _join(parts: list[tuple[np.ndarray, int, np.ndarray, np.ndarray, np.ndarray]]
+def _join(parts: list[tuple[np.ndarray, int, np.ndarray, np.ndarray, bytes]]
           ) -> tuple[np.ndarray, list[int], bytes]:
     """One channel's messages over every chunk, in rosbags' order."""
     log_ns = np.concatenate([p[0] for p in parts])
@@ -117,16 +128,10 @@ def _join(parts: list[tuple[np.ndarray, int, np.ndarray, np.ndarray, np.ndarray]
     offsets = np.concatenate([p[2] for p in parts])
     lengths = np.concatenate([p[3] for p in parts])
     order = np.lexsort((offsets, chunk, log_ns))  # rosbags' order: time, chunk, position
-    if lengths.size and np.all(lengths == lengths[0]):
-        n = int(lengths[0])
-        rows = np.concatenate([buf[(off + _HEAD)[:, None] + np.arange(n)]
-                               for _, _, off, _, buf in parts])
-        data = rows[order].tobytes() if np.any(order != np.arange(order.size)) else rows.tobytes()
-        return log_ns[order], lengths[order].tolist(), data
-    pieces = []
-    for _, _, off, lens, buf in parts:
-        view = memoryview(buf)
-        starts = (off + _HEAD).tolist()
-        pieces += [view[a : a + b] for a, b in zip(starts, lens.tolist(), strict=True)]
-    return (log_ns[order], lengths[order].tolist(),
-            b"".join([pieces[i] for i in order.tolist()]))
+    data = b"".join([p[4] for p in parts])
+    parts.clear()
+    if np.any(order != np.arange(order.size)):
+        view = memoryview(data)
+        starts = (np.cumsum(lengths) - lengths).tolist()
+        data = b"".join([view[starts[i] : starts[i] + int(lengths[i])] for i in order.tolist()])
+    return log_ns[order], lengths[order].tolist(), data
