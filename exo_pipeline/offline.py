@@ -100,7 +100,9 @@ def load_trial(bag: str | Path, cfg: PipelineConfig) -> Trial:
     guard = StampGuard()
     t_parts: list[np.ndarray] = []
     z_parts: list[np.ndarray] = []
-    for rt in read_topics(bag):
+    raw_topics = read_topics(bag)
+    while raw_topics:
+        rt = raw_topics.pop(0)  # each topic's records freed once used
         topic, msgtype = rt.topic, rt.msgtype
         if topic == topics.JOINT_STATES_MEASURED and msgtype == JOINT_STATE:
             arrays = rt.decode()

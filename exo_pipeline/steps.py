@@ -241,7 +241,8 @@ class PlateBuffer:
     stats: InputStats
     max_gap: float = 0.05
     t: list[float] = field(default_factory=list)
-    w: list[tuple[float, ...]] = field(default_factory=list)  # force, moment (plate frame)
+    # force, moment (plate frame): tuples, or one (N, 6) array after a bulk add_many
+    w: list[tuple[float, ...]] | np.ndarray = field(default_factory=list)
     guard: StampGuard = field(default_factory=StampGuard)
 
     def add(self, t: float, force: Sequence[float], moment: Sequence[float]) -> bool:
@@ -261,7 +262,7 @@ class PlateBuffer:
             self.stats.reject(self.topic, reason)
             return False
         self.t.append(t)
-        self.w.append(wrench)
+        self._rows().append(wrench)
         self.stats.used[self.topic] += 1
         return True
 
@@ -271,8 +272,11 @@ class PlateBuffer:
         """
         if t.size and np.all(np.isfinite(wrench)) and self.guard.accepts_all(t):
             self.stats.received[self.topic] += t.size
+            if self.t:
+                self._rows().extend(map(tuple, wrench.tolist()))
+            else:
+                self.w = np.array(wrench, np.float64)  # 48 bytes a sample, not a tuple
             self.t.extend(t.tolist())
-            self.w.extend(map(tuple, wrench.tolist()))
             self.stats.used[self.topic] += t.size
             return
         for tk, w in zip(t.tolist(), wrench.tolist(), strict=True):
@@ -303,7 +307,13 @@ class PlateBuffer:
         """Drop samples older than the one preceding ``before`` (bounded memory live)."""
         i = bisect_left(self.t, before) - 1
         if i > 0:
-            del self.t[:i], self.w[:i]
+            del self.t[:i], self._rows()[:i]
+
+    def _rows(self) -> list[tuple[float, ...]]:
+        """``w`` as a list of tuples (from the array of a bulk add, once)."""
+        if isinstance(self.w, np.ndarray):
+            self.w = list(map(tuple, self.w.tolist()))
+        return self.w
 
 
 def measurement_scales() -> np.ndarray:
