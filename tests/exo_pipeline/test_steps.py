@@ -72,6 +72,8 @@ def test_bulk_inputs_equal_sample_by_sample(dirty: bool) -> None:
         fa, fb = a.at(x), b.at(x)
         assert np.array_equal(fa[0], fb[0])
         assert np.array_equal(fa[1], fb[1])
-    assert b.add_wrench(101.0, (1.0,) * 6)  # a bulk-loaded buffer takes samples one by one
-    b.prune(100.2)
-    assert b.t[0] <= 100.2 < b.t[1]
+    for buf in (a, b):  # a bulk-loaded buffer takes samples one by one, and is pruned
+        assert buf.add_wrench(101.0, (1.0,) * 6)
+        buf.prune(100.2)
+    assert a.t == b.t
+    assert a.w == b.w
