@@ -160,6 +160,24 @@ class StampGuard:
         self.last = t
         return None
 
+    def accepts_all(self, t: np.ndarray) -> bool:
+        """True, with ``t`` (s, in order) taken as :meth:`check` would take each, when every
+        stamp is accepted: finite, rising, none more than ``horizon`` after the one before
+        (or the last accepted). False, with nothing changed, otherwise.
+        """
+        if not t.size:
+            return True
+        first = np.diff(t, prepend=t[0] if self.last is None else self.last)
+        if self.last is None:
+            first[0] = 1.0  # the first stamp of a stream is taken when finite
+        if not (np.all(np.isfinite(t)) and np.all(first > 0.0)
+                and np.all(first <= self.horizon)):
+            return False
+        self._ahead.clear()
+        self.resumed, self._back = None, 0
+        self.last = float(t[-1])
+        return True
+
 
 @dataclass
 class JointInput:
@@ -229,6 +247,40 @@ class JointInput:
         st.used[self.topic] += 1
         return z
 
+    def parse_many(
+        self, t: np.ndarray, names: Sequence[str], positions: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, dict[int, str]]:
+        """:meth:`parse` over a whole topic whose samples share ``names`` (``positions``:
+        ``(N, len(names))``); (stamps, coordinates ``(M, 9)``) of the samples used, and the
+        clock jumps before some of them (index -> ``StampGuard.resumed``). The same counts
+        as :meth:`parse` sample by sample, which it falls back to unless every sample is
+        used (finite values, accepted stamps).
+        """
+        names = tuple(names)
+        mapping = self._map(names) if positions.shape[1:] == (len(names),) else None
+        if mapping is not None and mapping[0].size and t.size:
+            cols, rows, unknown = mapping
+            vals = positions[:, cols]
+            if np.all(np.isfinite(vals)) and self.guard.accepts_all(t):
+                st = self.stats
+                st.received[self.topic] += t.size
+                for name in unknown:
+                    st.notes[f"{self.topic}: unknown joint name {name!r} ignored"] += t.size
+                z = np.full((t.size, len(COORDINATES)), np.nan)
+                z[:, rows] = vals
+                st.used[self.topic] += t.size
+                return t.copy(), z, {}
+        kept: list[tuple[float, np.ndarray]] = []
+        jumps: dict[int, str] = {}
+        for tk, p in zip(t.tolist(), positions, strict=True):
+            z = self.parse(tk, names, p)
+            if z is not None:
+                if self.guard.resumed:
+                    jumps[len(kept)] = self.guard.resumed
+                kept.append((tk, z))
+        return (np.array([tk for tk, _ in kept]),
+                np.array([z for _, z in kept]).reshape(-1, len(COORDINATES)), jumps)
+
 
 @dataclass
 class PlateBuffer:
@@ -239,7 +291,8 @@ class PlateBuffer:
     stats: InputStats
     max_gap: float = 0.05
     t: list[float] = field(default_factory=list)
-    w: list[tuple[float, ...]] = field(default_factory=list)  # force, moment (plate frame)
+    # force, moment (plate frame): tuples, or one (N, 6) array after a bulk add_many
+    w: list[tuple[float, ...]] | np.ndarray = field(default_factory=list)
     guard: StampGuard = field(default_factory=StampGuard)
     max_force: float = math.inf  # N: a larger vertical force is implausible (units, mass)
     reject_implausible: bool = False  # reject such samples instead of warning
@@ -268,9 +321,27 @@ class PlateBuffer:
             self.stats.reject(self.topic, reason)
             return False
         self.t.append(t)
-        self.w.append(wrench)
+        self._rows().append(wrench)
         self.stats.used[self.topic] += 1
         return True
+
+    def add_many(self, t: np.ndarray, wrench: np.ndarray) -> None:
+        """:meth:`add_wrench` over a whole topic (``wrench``: ``(N, 6)``), at array speed
+        when every sample is taken, else sample by sample (the same counts either way).
+        """
+        if (t.size and np.all(np.isfinite(wrench))
+                and not np.any(np.abs(wrench[:, 2]) > self.max_force)
+                and self.guard.accepts_all(t)):
+            self.stats.received[self.topic] += t.size
+            if self.t:
+                self._rows().extend(map(tuple, wrench.tolist()))
+            else:
+                self.w = np.array(wrench, np.float64)  # 48 bytes a sample, not a tuple
+            self.t.extend(t.tolist())
+            self.stats.used[self.topic] += t.size
+            return
+        for tk, w in zip(t.tolist(), wrench.tolist(), strict=True):
+            self.add_wrench(tk, tuple(w))
 
     def at(self, t: float) -> tuple[np.ndarray, np.ndarray] | None:
         """(force, moment) at time ``t``, linear between the bracketing samples; None when
@@ -297,7 +368,13 @@ class PlateBuffer:
         """Drop samples older than the one preceding ``before`` (bounded memory live)."""
         i = bisect_left(self.t, before) - 1
         if i > 0:
-            del self.t[:i], self.w[:i]
+            del self.t[:i], self._rows()[:i]
+
+    def _rows(self) -> list[tuple[float, ...]]:
+        """``w`` as a list of tuples (from the array of a bulk add, once)."""
+        if isinstance(self.w, np.ndarray):
+            self.w = list(map(tuple, self.w.tolist()))
+        return self.w
 
 
 @dataclass(frozen=True)
