@@ -20,22 +20,6 @@ def _number(text: str) -> float:
     return value
 
 
-def positive(text: str) -> float:
-    """A finite number above zero (a rate, a duration)."""
-    value = _number(text)
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"{text} must be above 0")
-    return value
-
-
-def non_negative(text: str) -> float:
-    """A finite number at or above zero (a noise level, a speed factor, a wait)."""
-    value = _number(text)
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"{text} must be 0 or more")
-    return value
-
-
 def _integer(text: str) -> int:
     try:
         return int(text)
@@ -43,20 +27,30 @@ def _integer(text: str) -> int:
         raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from exc
 
 
+def _above_zero[T: (int, float)](value: T, text: str, strict: bool) -> T:
+    if value < 0 or (strict and value == 0):
+        raise argparse.ArgumentTypeError(f"{text} must be {'above 0' if strict else '0 or more'}")
+    return value
+
+
+def positive(text: str) -> float:
+    """A finite number above zero (a rate, a duration)."""
+    return _above_zero(_number(text), text, strict=True)
+
+
+def non_negative(text: str) -> float:
+    """A finite number at or above zero (a noise level, a speed factor, a wait)."""
+    return _above_zero(_number(text), text, strict=False)
+
+
 def positive_int(text: str) -> int:
     """A whole number above zero (a count of workers, a port)."""
-    value = _integer(text)
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"{text} must be above 0")
-    return value
+    return _above_zero(_integer(text), text, strict=True)
 
 
 def non_negative_int(text: str) -> int:
     """A whole number at or above zero (a count of retries)."""
-    value = _integer(text)
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"{text} must be 0 or more")
-    return value
+    return _above_zero(_integer(text), text, strict=False)
 
 
 def lazy(target: str) -> Callable[[argparse.Namespace], int]:

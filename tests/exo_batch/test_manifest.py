@@ -96,3 +96,18 @@ def test_fingerprint_follows_inputs(tmp_path: Path) -> None:
     cfg.write_text("subject: {mass: 61, height: 1.7}\n")
     assert fingerprint(spec) != fp2
     assert fingerprint(TrialSpec("a", str(bag), str(cfg), {"mass": 70})) != fingerprint(spec)
+
+
+def test_cli_bad_manifest_is_one_line_and_exit_2(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    exo = Path(sys.executable).with_name("exo")
+    (tmp_path / "m.yaml").write_text("trials:\n  - {bag: a}\n")
+    proc = subprocess.run([str(exo), "batch", str(tmp_path / "m.yaml"), "--out",
+                           str(tmp_path / "out")], capture_output=True, text=True, check=False)
+    assert proc.returncode == 2
+    assert proc.stderr.startswith("exo batch: error: ")
+    assert "no 'config'" in proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert not (tmp_path / "out").exists()
