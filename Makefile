@@ -8,13 +8,20 @@ MSGS  := $(wildcard exo_msgs_py/msg/*.msg)
 SETUP_INPUTS := pyproject.toml scripts/bootstrap.sh scripts/build_msgs.sh scripts/constraints.txt \
                 exo_msgs_py/CMakeLists.txt exo_msgs_py/package.xml $(MSGS)
 
-.PHONY: demo test venv msgs clean lint
+.PHONY: demo test test-fast venv msgs clean lint
 
 demo: $(STAMP)
 	$(VENV)/bin/exo demo
 
 test: $(STAMP)
 	$(PY) -m pytest -q
+	$(VENV)/bin/ruff check .
+
+# Everyday tier: the numerical core, bag I/O, config and the offline pipeline; not the live
+# node suite, the real-data validation, the fuzz runs or the Dask cluster tests.
+test-fast: $(STAMP)
+	$(PY) -m pytest -q -m "not slow" --ignore=tests/validation --ignore=tests/exo_pipeline/nodes \
+		--ignore=tests/fuzz
 	$(VENV)/bin/ruff check .
 
 lint: $(STAMP)
