@@ -116,6 +116,9 @@ class ChainEkf(_Section):
     bias_psd: NonNegative | None = None
     use_gyro: bool | None = None
     use_orientation: bool | None = None
+    nis_window: Positive | None = None
+    nis_bound: Positive | None = None
+    reinit: bool | None = None
 
 
 class Complementary(_Section):

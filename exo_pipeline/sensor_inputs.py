@@ -244,6 +244,13 @@ class ImuTrial:
         out = [est.step(self.steps[k][0], self.steps[k][1]) for k in it]
         kind = type(est).__name__
         notes = [f"kinematics from {len(self.mounts)} IMUs by {kind} (causal, per sample)"]
+        if isinstance(chain, ChainEKF) and chain.reset_times:
+            when = ", ".join(f"{s} at {t:.2f} s" for t, s in chain.reset_times[:5])
+            more = "" if len(chain.reset_times) <= 5 else ", ..."
+            notes.append(
+                f"warning: chain EKF re-initialised {len(chain.reset_times)}x after its "
+                f"innovations diverged ({when}{more})"
+            )
         if rts:
             out = chain.smooth()
             notes.append("sensors.smoother rts: EKF estimates refined by the RTS pass")

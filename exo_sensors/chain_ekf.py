@@ -10,10 +10,19 @@ enter as the world-up direction in sensor axes (yaw-free). Pseudo-measurements k
 unobservable parts bounded: the lowest heel/toe point lies on the ground (sets pelvis_z),
 the pelvis stays near the treadmill origin (pelvis_x, weak), and a weak zero prior holds a
 joint whose segment carries no sensor. Uses filterpy's ``ExtendedKalmanFilter``.
+
+Start and recovery: the filter starts from the first sample, each segment's inclination
+taken from its orientation reading when there is one (a fused orientation is not thrown off
+by the linear acceleration of a mid-walk sample, as one accelerometer sample is), else from
+its accelerometer. Every step, each sensor's normalised innovation squared (NIS, per degree
+of freedom) of its orientation rows (its accelerometer rows without orientations) is kept
+over ``nis_window`` s; when one sensor's mean exceeds ``nis_bound`` the filter is
+re-initialised from the current readings (``reinit``) and :attr:`ChainEKF.health` says so.
 """
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -54,7 +63,9 @@ class ChainSettings:
     the treadmill origin (m; 0 disables, for overground); ``prior_std``: zero prior on a
     joint whose segment has no sensor (rad); ``bias_std``/``bias_psd``: initial std (rad/s)
     and random-walk density (rad^2/s^3) of the gyro biases; ``use_gyro``: False for
-    accelerometer-only.
+    accelerometer-only; ``nis_window`` (s) and ``nis_bound``: the divergence test (a
+    sensor's mean NIS per degree of freedom over the window above the bound), ``reinit``:
+    re-initialise when it fires (False: only report it).
     """
 
     jerk_psd: float = 1.0e4
@@ -69,13 +80,92 @@ class ChainSettings:
     bias_psd: float = 1.0e-6
     use_gyro: bool = True
     use_orientation: bool = True
+    nis_window: float = 0.5
+    nis_bound: float = 150.0
+    reinit: bool = True
 
     def __post_init__(self) -> None:
         """Validate the numbers."""
-        for name in ("jerk_psd", "translation_scale", "gyro_std", "accel_std", "up_std"):
+        names = ("jerk_psd", "translation_scale", "gyro_std", "accel_std", "up_std",
+                 "nis_window", "nis_bound")
+        for name in names:
             val = getattr(self, name)
             if not np.isfinite(val) or val <= 0:
                 raise ChainFilterError(f"chain filter {name} must be positive, got {val}")
+
+
+@dataclass(frozen=True)
+class ChainHealth:
+    """Innovation consistency of the chain filter after its last step.
+
+    ``nis``: per sensor, the mean NIS per degree of freedom over the window (orientation
+    rows, or accelerometer rows without orientations; NaN until the window has filled since
+    the last (re-)initialisation); ``bound``: the divergence bound; ``resets``: the
+    re-initialisations so far, the last at ``last_reset`` s for ``last_reset_sensor``.
+    """
+
+    t: float
+    nis: dict[str, float]
+    bound: float
+    resets: int = 0
+    last_reset: float | None = None
+    last_reset_sensor: str | None = None
+
+    @property
+    def worst(self) -> tuple[str | None, float]:
+        """(sensor, NIS) of the least consistent sensor with a full window."""
+        full = {s: v for s, v in self.nis.items() if np.isfinite(v)}
+        if not full:
+            return None, float("nan")
+        s = max(full, key=full.__getitem__)
+        return s, full[s]
+
+    @property
+    def diverged(self) -> bool:
+        """Whether a sensor's windowed NIS is above the bound now."""
+        return bool(self.worst[1] > self.bound)
+
+
+class InnovationMonitor:
+    """Windowed NIS per sensor (see :class:`ChainHealth`). A sensor is tested only once it
+    has been seen without a gap of ``gap`` s for a whole window (after a dropout its first
+    samples are what the filter corrects, not a divergence).
+    """
+
+    def __init__(self, window: float, gap: float = 0.1) -> None:
+        """Keep ``window`` s of per-sensor NIS values."""
+        self.window = window
+        self.gap = gap
+        self._buf: dict[str, deque[tuple[float, float]]] = {}
+        self._seen_from: dict[str, float] = {}  # start of each sensor's current run
+        self.since = -np.inf  # the last (re-)initialisation
+
+    def clear(self, t: float) -> None:
+        """Forget everything before ``t`` (a (re-)initialisation)."""
+        self._buf.clear()
+        self._seen_from.clear()
+        self.since = t
+
+    def add(self, t: float, sensor: str, nis_per_dof: float) -> None:
+        """One sensor's NIS per degree of freedom at ``t``."""
+        buf = self._buf.setdefault(sensor, deque())
+        if not buf or t - buf[-1][0] > self.gap:
+            self._seen_from[sensor] = t
+        buf.append((t, nis_per_dof))
+        while buf and buf[0][0] <= t - self.window:
+            buf.popleft()
+
+    def means(self, t: float) -> dict[str, float]:
+        """Window mean per sensor; NaN for a sensor not seen for a whole window without a
+        gap since :meth:`clear`, or silent for ``gap`` s.
+        """
+        out = {}
+        for s, b in self._buf.items():
+            vals = [v for tv, v in b if tv > t - self.window]
+            full = (t - self._seen_from[s] >= self.window - 1e-9 and vals
+                    and t - b[-1][0] <= self.gap)
+            out[s] = float(np.mean(vals)) if full else float("nan")
+        return out
 
 
 class ChainEKF:
@@ -110,6 +200,10 @@ class ChainEKF:
         self._hj: np.ndarray = np.empty((0, self._nx))
         self.keep_history = False  # set before the first step to allow :meth:`smooth`
         self._hist: list[tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
+        self._blocks: list[tuple[str, slice]] = []  # (sensor, rows) tested by the monitor
+        self.monitor = InnovationMonitor(settings.nis_window)
+        self.health = ChainHealth(0.0, {}, settings.nis_bound)
+        self.reset_times: list[tuple[float, str]] = []  # (t, sensor) of each re-initialisation
 
     def _model(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
         key = round(dt, 9)
@@ -135,7 +229,10 @@ class ChainEKF:
         angles, rates = {}, {}
         for seg, r in readings.items():
             m = self.mounts[seg]
-            if r.accel is not None:
+            if r.orientation is not None and self.settings.use_orientation:
+                up = pin.Quaternion(np.asarray(r.orientation, float)).matrix()[2]
+                angles[seg] = sagittal_inclination(m, up)  # world up in sensor axes
+            elif r.accel is not None:
                 angles[seg] = sagittal_inclination(m, r.accel)
             if r.gyro is not None and self.settings.use_gyro:
                 rates[seg] = sagittal_rate(m, r.gyro)
@@ -150,6 +247,7 @@ class ChainEKF:
         var_b = np.full(self._nb, self.settings.bias_std**2)
         ekf.P = np.diag(np.concatenate([var_q, var_qd, np.full(N, 30.0**2), var_b]))
         self._t = t
+        self.monitor.clear(t)
 
     def _measure(
         self, x: np.ndarray, readings: Mapping[str, ImuReading]
@@ -165,10 +263,12 @@ class ChainEKF:
         df_q, df_v, df_a = (d[:, :, o] for d in p.d_accel)  # type: ignore[union-attr]
         du_q = p.d_up[:, :, o]  # type: ignore[index]
         zs, hs, rows, rs = [], [], [], []
+        blocks: list[tuple[str, slice]] = []
         for i, seg in enumerate(self.imu.segments):
             r = readings.get(seg)
             if r is None:
                 continue
+            tested = None  # the rows of this sensor the divergence test uses
             if r.gyro is not None and s.use_gyro:
                 row = np.zeros((3, nx))
                 row[:, :N], row[:, N : 2 * N] = dg_q[i], dg_v[i]
@@ -184,6 +284,7 @@ class ChainEKF:
                 hs.append(p.accel[i])
                 rows.append(row)
                 rs.append(np.full(3, s.accel_std**2))
+                tested = 3 * (len(zs) - 1)
             if r.orientation is not None and s.use_orientation:
                 row = np.zeros((3, nx))
                 row[:, :N] = du_q[i]
@@ -192,6 +293,9 @@ class ChainEKF:
                 hs.append(p.up[i])
                 rows.append(row)
                 rs.append(np.full(3, s.up_std**2))
+                tested = 3 * (len(zs) - 1)
+            if tested is not None:
+                blocks.append((seg, slice(tested, tested + 3)))
         # Ground contact: the lowest heel/toe point is on z = 0.
         model, data = self.imu.model, self.imu.data
         heights = [data.oMf[f].translation[2] for f in self._feet]
@@ -214,6 +318,7 @@ class ChainEKF:
             hs.append(x[j : j + 1])
             rows.append(e)
             rs.append(np.array([std**2]))
+        self._blocks = blocks
         return np.concatenate(zs), np.concatenate(hs), np.vstack(rows), np.concatenate(rs)
 
     @property
@@ -240,11 +345,33 @@ class ChainEKF:
         z, h, jac, r = self._measure(ekf.x, readings)
         self._h, self._hj = h, jac
         ekf.update(z, lambda _x: self._hj, lambda _x: self._h, R=np.diag(r))
+        ang = ekf.x[2:N]  # a pose a full turn away is the same pose: angles in [-pi, pi)
+        ekf.x[2:N] = (ang + np.pi) % (2 * np.pi) - np.pi
+        if self._check(t) and self.settings.reinit:
+            self._initialize(t, readings)  # from the current readings; no update with them
         if self.keep_history:
             if f is None or q is None:  # the first step: nothing to transition from
                 f, q = np.eye(self._nx), np.zeros((self._nx, self._nx))
             self._hist.append((t, ekf.x.copy(), ekf.P.copy(), f, q))
         return self._estimate(t, ekf.x, ekf.P)
+
+    def _check(self, t: float) -> bool:
+        """Add this step's NIS per sensor to the monitor; True when one has diverged."""
+        y, s_mat = self._ekf.y, self._ekf.S
+        for seg, rows in self._blocks:
+            yb = y[rows]
+            nis = float(yb @ np.linalg.solve(s_mat[rows, rows], yb)) / 3.0
+            self.monitor.add(t, seg, nis)
+        h = self.health
+        self.health = ChainHealth(t, self.monitor.means(t), h.bound, h.resets, h.last_reset,
+                                  h.last_reset_sensor)
+        if not self.health.diverged:
+            return False
+        sensor = self.health.worst[0]
+        if self.settings.reinit:
+            self.reset_times.append((t, str(sensor)))
+            self.health = ChainHealth(t, self.health.nis, h.bound, h.resets + 1, t, sensor)
+        return True
 
     def smooth(self) -> list[Estimate]:
         """Rauch-Tung-Striebel pass over the steps kept (``keep_history``): the filtered

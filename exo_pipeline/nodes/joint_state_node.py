@@ -37,7 +37,7 @@ from exo_dynamics.model import COORDINATES
 from exo_msgs_py import topics
 from exo_msgs_py.cdr import CdrError, NamedArraysCdr, decode_joint_state
 from exo_pipeline.nodes.base import ExoNode, copy_stamp, sensor_qos, stamp_seconds
-from exo_pipeline.nodes.diagnostics import OK, WARN
+from exo_pipeline.nodes.diagnostics import ERROR, OK, WARN
 from exo_pipeline.nodes.polled import PolledTopic
 from exo_pipeline.sensor_inputs import (
     MARKER_SET,
@@ -48,6 +48,7 @@ from exo_pipeline.sensor_inputs import (
     parse_sensors,
 )
 from exo_pipeline.steps import JointInput, all_finite, new_estimator
+from exo_sensors.chain_ekf import ChainEKF
 from exo_sensors.imu_model import ImuReading, default_mounts
 from exo_sensors.joint_filter import Estimate
 from exo_sensors.markers import reconstruct
@@ -92,6 +93,7 @@ class JointStateNode(ExoNode):
         self.last_estimate: Estimate | None = None
         self.non_finite = 0
         self.estimator: Any = None
+        self._resets_reported = 0  # chain EKF re-initialisations already in a report
         # Both outputs go out as CDR bytes laid out once (exo_msgs_py.cdr): a few us a frame.
         self._states_cdr = NamedArraysCdr(COORDINATES, 3)
         self._estimate_cdr = NamedArraysCdr(COORDINATES, 6)
@@ -280,13 +282,50 @@ class JointStateNode(ExoNode):
                 + ", ".join(c for c, k in zip(COORDINATES, tracking, strict=True) if not k)
             )
         )
-        return (
-            level,
-            msg,
-            [
-                ("coordinates tracked", f"{int(tracking.sum())}/{len(COORDINATES)}"),
-                ("max position std", f"{float(np.max(std)):.3g}"),
-                ("frames with a non-finite estimate", str(self.non_finite)),
-                ("last stamp (s)", f"{est.t:.6f}"),
-            ],
-        )
+        values = [
+            ("coordinates tracked", f"{int(tracking.sum())}/{len(COORDINATES)}"),
+            ("max position std", f"{float(np.max(std)):.3g}"),
+            ("frames with a non-finite estimate", str(self.non_finite)),
+            ("last stamp (s)", f"{est.t:.6f}"),
+        ]
+        chain = getattr(self.estimator, "ekf", self.estimator)
+        if isinstance(chain, ChainEKF):
+            c_level, c_msg, c_values = self._chain_health(chain)
+            values += c_values
+            if c_level > OK:
+                msg = c_msg if level == OK else f"{msg}; {c_msg}"
+                level = max(level, c_level)
+        return level, msg, values
+
+    def _chain_health(self, chain: ChainEKF) -> tuple[int, str, list[tuple[str, str]]]:
+        """The chain EKF's innovation check: WARN for a re-initialisation since the last
+        report or a sensor silent for the whole window, ERROR while one is diverged with
+        ``reinit`` off.
+        """
+        h = chain.health
+        worst, nis = h.worst
+        values = [(f"innovation NIS/dof {s}", f"{v:.2f}") for s, v in sorted(h.nis.items())]
+        values += [
+            ("innovation bound (NIS/dof)", f"{h.bound:g}"),
+            ("re-initialisations", str(h.resets)),
+            ("last re-initialisation (s)", "-" if h.last_reset is None else f"{h.last_reset:.3f}"),
+            ("last re-initialisation sensor", h.last_reset_sensor or "-"),
+        ]
+        level, problems = OK, []
+        if h.resets > self._resets_reported:
+            level = WARN
+            problems.append(
+                f"{h.resets - self._resets_reported} re-initialisation(s) after diverged "
+                f"innovations (last: {h.last_reset_sensor})"
+            )
+            self._resets_reported = h.resets
+        elif h.diverged:
+            level = ERROR
+            problems.append(f"innovations diverged on {worst} (NIS/dof {nis:.0f})")
+        settled = h.t - chain.monitor.since >= chain.monitor.window
+        silent = sorted(s for s, v in h.nis.items() if settled and not np.isfinite(v))
+        if silent:
+            level = max(level, WARN)
+            problems.append("not tested (silent, or back for less than the window): "
+                            + ", ".join(silent))
+        return level, "; ".join(problems), values

@@ -13,11 +13,13 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from exo_dynamics.model import COORDINATES
 from exo_pipeline.config import load_config
 from exo_pipeline.offline import estimate_states, load_trial
+from exo_sensors.imu_model import ImuReading, Mount
 from validation import capacitive_walk as cw
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -185,37 +187,182 @@ def _angles(bag: Path, start: float | None = None, rotate: np.ndarray | None = N
     return np.array([e.t for e in ests]), np.array([e.q[idx] for e in ests])
 
 
-def _start_errors(bag: Path, phase: float) -> np.ndarray:
-    """Per-joint angle RMSE (deg) of a start ``phase`` strides into the walk against the
-    standing start, from 1 s after the late start.
+STRIDE = 1.2  # s: subject 08's stride on the belts (about 0.75 m/s)
+LOCKED = 5.0  # deg RMSE: a locked configuration shows as tens of degrees (issue 18: 24-61)
+
+
+def _flip(mount: Mount, r: ImuReading) -> ImuReading:
+    """``r`` as read by the same sensor turned half a turn about its segment's sagittal axis:
+    a start sample that puts the segment upside down (the issue's foot 180 deg off).
     """
-    t_ref, q_ref = _angles(bag)
-    t0 = 5.0 + phase * 1.2
-    t, q = _angles(bag, start=t0)
-    m = t >= t0 + 1.0
-    k = np.searchsorted(t_ref, t[m][0])
-    err = np.rad2deg(q[m] - q_ref[k : k + int(m.sum())])
-    rms = np.sqrt(np.mean(err**2, axis=0))
-    print(f"start at {t0:.2f} s: angle RMSE against the standing start {np.round(rms, 2)} deg")
-    return rms
+    turn = pin.exp3(np.pi * mount.rotation.T[:, 1])
+    quat = None
+    if r.orientation is not None:
+        quat = pin.Quaternion(pin.Quaternion(r.orientation).matrix() @ turn).coeffs()
+    return ImuReading(turn.T @ r.gyro, turn.T @ r.accel, quat)
+
+
+def _track(bag: Path, start: float = 0.0, flip: str | None = None,
+           drop: tuple[str, float, float] | None = None,
+           reinit: bool = True) -> tuple[np.ndarray, np.ndarray, list[tuple[float, str]]]:
+    """(stamps, leg angles, re-initialisations) of the chain EKF from ``start`` s, the first
+    sample of sensor ``flip`` turned over, sensor ``drop[0]`` silent over [drop[1], drop[2]).
+    """
+    cfg = load_config(str(bag) + ".yaml")
+    trial = load_trial(bag, cfg)
+    assert trial.sensors is not None
+    ekf = trial.sensors.estimator(cfg.biped())
+    ekf.settings = replace(ekf.settings, reinit=reinit)
+    idx = [COORDINATES.index(j) for j in LEGS]
+    t_out, q_out = [], []
+    for k, (t, given) in enumerate(s for s in trial.sensors.steps if s[0] >= start):
+        rs = dict(given)
+        if k == 0 and flip is not None:
+            rs[flip] = _flip(ekf.mounts[flip], rs[flip])
+        if drop is not None and drop[1] <= t < drop[2]:
+            rs.pop(drop[0], None)
+        t_out.append(t)
+        q_out.append(ekf.step(t, rs).q[idx])
+    return np.array(t_out), np.array(q_out), list(ekf.reset_times)
 
 
 @pytest.fixture(scope="module")
-def start_errors(bags: dict[str, Path]) -> dict[float, np.ndarray]:
-    return {p: _start_errors(bags["08"], p) for p in (0.0, 0.3, 0.6, 0.9)}
+def good_start(bags: dict[str, Path]) -> tuple[np.ndarray, np.ndarray, list]:
+    """The standing start of held-out subject 08: the reference run."""
+    return _track(bags["08"])
 
 
-def test_start_mid_walk_does_not_lock(start_errors: dict[float, np.ndarray]) -> None:
-    """A locked configuration shows as tens of degrees (issue 18: hip 24, knee 61 deg RMSE);
-    from every phase (held-out subject 08) each joint stays within 5 deg of the good start.
+def _rms_against(good: tuple, t: np.ndarray, q: np.ndarray, lo: float,
+                 hi: float = np.inf) -> np.ndarray:
+    """Per-joint angle RMSE (deg) against the good start over ``lo <= t < hi``."""
+    t_ref, q_ref, _ = good
+    k = int(np.searchsorted(t_ref, t[0]))
+    err = np.rad2deg(q - q_ref[k : k + len(t)])
+    m = (t >= lo) & (t < hi)
+    return np.sqrt(np.mean(err[m] ** 2, axis=0))
+
+
+@pytest.fixture(scope="module")
+def start_errors(bags: dict[str, Path], good_start: tuple) -> dict[float, tuple]:
+    """Per phase (every 10 % of a stride into the walk): (RMSE from 1 s after the start,
+    re-initialisations).
     """
-    assert max(float(r.max()) for r in start_errors.values()) <= 5.0
+    out = {}
+    for phase in np.round(np.arange(0.0, 1.0, 0.1), 1):
+        t0 = 5.0 + phase * STRIDE
+        t, q, resets = _track(bags["08"], start=t0)
+        out[phase] = (_rms_against(good_start, t, q, t0 + 1.0), resets)
+        print(f"start at {t0:.2f} s: angle RMSE against the standing start "
+              f"{np.round(out[phase][0], 2)} deg, re-initialisations {resets}")
+    return out
 
 
-@pytest.mark.xfail(strict=True, reason="issue 18 open: one joint stays up to 1.8 deg from the "
-                   "standing start at some phases (goal: 1 deg)")
-def test_start_mid_walk_within_one_degree(start_errors: dict[float, np.ndarray]) -> None:
-    assert max(float(r.max()) for r in start_errors.values()) <= 1.0
+def test_standing_start_raises_no_alarm(good_start: tuple) -> None:
+    """Held-out real walking never trips the innovation test (no false re-initialisation)."""
+    assert good_start[2] == []
+
+
+def test_start_mid_walk_does_not_lock(start_errors: dict[float, tuple]) -> None:
+    """From every tenth of the cycle (held-out subject 08) each joint stays within
+    ``LOCKED`` deg of the good start, with no re-initialisation needed.
+    """
+    assert max(float(r.max()) for r, _ in start_errors.values()) <= LOCKED
+    assert all(resets == [] for _, resets in start_errors.values())
+
+
+@pytest.mark.xfail(strict=True, reason="issue 18 open: a late start settles with the filter's "
+                   "own time constant (1.5-2 s); from 1 s after it one joint is up to 1.8 deg "
+                   "RMSE from the standing start on subject 08 (goal: 1 deg)")
+def test_start_mid_walk_within_one_degree(start_errors: dict[float, tuple]) -> None:
+    assert max(float(r.max()) for r, _ in start_errors.values()) <= 1.0
+
+
+@pytest.mark.parametrize("seg", ["foot_r", "shank_l"])
+def test_upside_down_start_is_detected_and_recovered(bags: dict[str, Path], good_start: tuple,
+                                                     seg: str) -> None:
+    """A start sample that puts a segment upside down locks the filter (the oracle that the
+    test can fail: tens of degrees without re-initialisation); with it, the orientation
+    innovations exceed the bound within one window, the filter restarts from the readings
+    of that moment, and tracks as a late start does (within ``LOCKED``).
+    """
+    t0 = 5.0 + 0.5 * STRIDE
+    t, q, resets = _track(bags["08"], start=t0, flip=seg, reinit=False)
+    locked = _rms_against(good_start, t, q, t0 + 1.0)
+    t, q, resets = _track(bags["08"], start=t0, flip=seg)
+    fixed = _rms_against(good_start, t, q, t0 + 1.0)
+    print(f"{seg} upside down at {t0:.2f} s: RMSE {np.round(locked, 1)} deg without, "
+          f"{np.round(fixed, 2)} deg with re-initialisation {resets}")
+    assert locked.max() > 2 * LOCKED
+    assert [s for _, s in resets] == [seg]
+    assert resets[0][0] - t0 <= 0.6
+    assert fixed.max() <= LOCKED
+
+
+@pytest.mark.parametrize("seg", ["pelvis", "thigh_r", "shank_r", "foot_r", "thigh_l",
+                                 "shank_l", "foot_l"])
+def test_half_second_dropout_of_one_sensor(bags: dict[str, Path], good_start: tuple,
+                                           seg: str) -> None:
+    """Each sensor silent for 0.5 s mid-walk: from 1 s after it returns every joint is
+    within 1 deg RMSE of the undisturbed run (the goal's bound), with no re-initialisation.
+    """
+    t, q, resets = _track(bags["08"], drop=(seg, 8.0, 8.5))
+    after = _rms_against(good_start, t, q, 9.5)
+    during = _rms_against(good_start, t, q, 8.0, 8.5)
+    print(f"{seg} silent 8.0-8.5 s: RMSE {np.round(during, 1)} deg during, "
+          f"{np.round(after, 2)} deg from 1 s after; re-initialisations {resets}")
+    assert after.max() <= 1.0
+    assert resets == []
+
+
+def _imu_message(t: float, r: ImuReading) -> object:
+    from sensor_msgs.msg import Imu
+
+    m = Imu()
+    m.header.stamp.sec, m.header.stamp.nanosec = divmod(round(t * 1e9), 1_000_000_000)
+    m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z = map(float, r.gyro)
+    m.linear_acceleration.x, m.linear_acceleration.y, m.linear_acceleration.z = map(
+        float, r.accel)
+    if r.orientation is None:
+        m.orientation_covariance[0] = -1.0
+    else:
+        o = m.orientation
+        o.x, o.y, o.z, o.w = map(float, r.orientation)
+    return m
+
+
+def test_live_node_publishes_the_reinitialisation(bags: dict[str, Path],
+                                                  rclpy_context: object) -> None:
+    """The joint-state node fed the upside-down start (real rclpy messages, its own
+    callbacks) says so in ``/diagnostics``: WARN, one re-initialisation, which sensor.
+    """
+    pytest.importorskip("rclpy")
+    from exo_pipeline.nodes import params
+    from exo_pipeline.nodes.diagnostics import WARN
+    from exo_pipeline.nodes.joint_state_node import JointStateNode
+
+    bag = bags["08"]
+    raw = params.read_yaml(str(bag) + ".yaml")
+    cfg = load_config(str(bag) + ".yaml")
+    trial = load_trial(bag, cfg)
+    assert trial.sensors is not None
+    node = JointStateNode(raw, context=rclpy_context)
+    try:
+        steps = [s for s in trial.sensors.steps if 5.6 <= s[0] < 6.8]
+        for k, (t, rs) in enumerate(steps):
+            for seg, r in rs.items():
+                reading = _flip(trial.sensors.mounts[seg], r) if k == 0 and seg == "foot_r" else r
+                node.on_imu(seg, _imu_message(t, reading))
+        node._fuse()
+        health = node.publish_diagnostics().status[1]
+        values = {kv.key: kv.value for kv in health.values}
+        print(health.message, values)
+        assert health.level == bytes([WARN])
+        assert values["re-initialisations"] == "1"
+        assert values["last re-initialisation sensor"] == "foot_r"
+        assert "re-initialisation" in health.message
+        assert float(values["innovation NIS/dof foot_r"]) < node.estimator.settings.nis_bound
+    finally:
+        node.destroy_node()
 
 
 @pytest.mark.parametrize("deg", [5.0, 10.0, 20.0])
