@@ -38,7 +38,9 @@ class GrfSettings:
     ``toe_off_lead``: s from the end of a contact to the foot-kinematics toe off; ``cop``:
     ``moment`` or ``rolling``, ``fore_aft``: ``dynamics`` or ``toward_com``, and
     ``lowpass_hz`` on the total wrench, offline, see
-    ``exo_pipeline.wearable_torques.estimate_torques``).
+    ``exo_pipeline.wearable_torques.estimate_torques``; ``cop_std`` (m), ``fore_aft_std`` and
+    ``vertical_std`` (fractions of body weight): the estimated loads' model error, added to
+    the published torque std offline, see ``exo_pipeline.wearable_torques.LoadError``).
     """
 
     max_gap: float = 0.05
@@ -49,6 +51,9 @@ class GrfSettings:
     cop: str = "moment"
     lowpass_hz: float = 0.0
     fore_aft: str = "dynamics"
+    cop_std: float = 0.0
+    fore_aft_std: float = 0.0
+    vertical_std: float = 0.0
 
     def __post_init__(self) -> None:
         """Validate ``source``, ``split``, ``cop`` and ``lowpass_hz``."""
@@ -68,6 +73,10 @@ class GrfSettings:
             raise TypeError(f"grf: heel_strike_delay {self.heel_strike_delay} s not in 0-0.1")
         if not 0.0 <= self.toe_off_lead <= 0.1:
             raise TypeError(f"grf: toe_off_lead {self.toe_off_lead} s not in 0-0.1")
+        for name in ("cop_std", "fore_aft_std", "vertical_std"):
+            val = getattr(self, name)
+            if not isinstance(val, int | float) or not 0.0 <= val <= 1.0:
+                raise TypeError(f"grf: {name} {val!r}: a number in 0-1 (0 = off)")
 
 
 @dataclass(frozen=True)

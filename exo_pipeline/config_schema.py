@@ -92,6 +92,9 @@ class Grf(_Section):
     cop: Literal["moment", "rolling"] | None = None
     lowpass_hz: Annotated[float, Field(ge=0.0, le=100.0)] | None = None
     fore_aft: Literal["dynamics", "toward_com"] | None = None
+    cop_std: Annotated[float, Field(ge=0.0, le=1.0)] | None = None
+    fore_aft_std: Annotated[float, Field(ge=0.0, le=1.0)] | None = None
+    vertical_std: Annotated[float, Field(ge=0.0, le=1.0)] | None = None
 
 
 class ImuMount(_Section):

@@ -25,6 +25,10 @@ IMU = "sensor_msgs/msg/Imu"
 REAL_IMU_TIMING = {"heel_strike_delay": 0.028, "toe_off_lead": 0.034}
 """Contact timing of the foot-kinematics events on real IMU walks: the mean event errors
 against the belts of CapacitiveSensingDataset subjects 01-03 (the development set)."""
+REAL_IMU_LOAD_ERROR = {"cop_std": 0.02}
+"""Model error of the estimated loads on real IMU walks, added to the published torque std:
+the smallest centre-of-pressure std (1-cm steps) for which at least 68 % of the hip and knee
+torque errors on subjects 01-03 fall within 1 std (docs/wearable_real_data.md)."""
 
 
 def mounts_from_calibration(biped: Any, cal: Calibration) -> dict[str, Mount]:
@@ -110,7 +114,8 @@ def starter_config(mass: float, height: float, mounts: Mapping[str, Mount],
         # Without plates (source: estimated) these settings hold on real IMU walks; see
         # docs/wearable_real_data.md.
         "grf": {"source": "plates" if belts else "estimated", "cop": "rolling",
-                "lowpass_hz": 6.0, "fore_aft": "toward_com", **REAL_IMU_TIMING},
+                "lowpass_hz": 6.0, "fore_aft": "toward_com", **REAL_IMU_TIMING,
+                **REAL_IMU_LOAD_ERROR},
     }
 
 

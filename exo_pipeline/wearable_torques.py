@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
 from exo_dynamics import ground_reaction as gr
 from exo_dynamics.model import BASE, COORDINATES, FEET, JOINTS, Biped
@@ -65,6 +66,7 @@ class WearableTorques:
     support: list[gr.Support]
     events: list[ge.GaitEvent] = field(default_factory=list)
     plate_tau: np.ndarray | None = None  # plate-based torques of the same frames
+    tau_std_model: np.ndarray | None = None  # the ground-reaction model-error part of tau_std
 
     def agreement(self) -> dict[str, float] | None:
         """RMS difference (N m) per joint between estimated and plate-based torques."""
@@ -103,6 +105,56 @@ def intervals(
     )
 
 
+@dataclass(frozen=True)
+class LoadError:
+    """Model error of an estimated foot load (1 sigma): centre of pressure along the walking
+    direction (m), fore-aft and vertical force (fractions of body weight). Each enters a
+    leg joint's torque through its lever: ``Fz`` for the COP, the joint's height above the
+    COP for ``Fx``, its fore-aft distance from the COP for ``Fz``; taken independent.
+    """
+
+    cop_m: float = 0.0
+    fore_aft_bw: float = 0.0
+    vertical_bw: float = 0.0
+
+    @property
+    def off(self) -> bool:
+        """True when every term is zero."""
+        return not (self.cop_m or self.fore_aft_bw or self.vertical_bw)
+
+
+def load_error(grf: Any) -> LoadError:
+    """The :class:`LoadError` of a ``grf`` config section (``cop_std`` m, ``fore_aft_std``
+    and ``vertical_std`` fractions of body weight; absent = 0).
+    """
+    return LoadError(float(getattr(grf, "cop_std", 0.0)), float(getattr(grf, "fore_aft_std", 0.0)),
+                     float(getattr(grf, "vertical_std", 0.0)))
+
+
+def model_error_std(biped: Biped, q: np.ndarray, loads: list[dict[str, gr.FootLoad]],
+                    error: LoadError) -> np.ndarray:
+    """Torque std (T, 9, ``COORDINATES``) of the hip, knee and ankle of each loaded leg from
+    ``error`` in that foot's estimated load (:class:`LoadError`); zero elsewhere.
+    """
+    model, data = biped.model, biped.data
+    bw = pin.computeTotalMass(model) * float(np.linalg.norm(model.gravity.linear))
+    out = np.zeros((len(loads), len(COORDINATES)))
+    for k, frame in enumerate(loads):
+        if not frame:
+            continue
+        pin.forwardKinematics(model, data, biped.to_pin(q[k]))
+        for foot, ld in frame.items():
+            side = foot[-1]
+            fz = float(ld.force[2])
+            for j in (f"hip_{side}", f"knee_{side}", f"ankle_{side}"):
+                p = data.oMi[model.getJointId(j)].translation
+                var = ((fz * error.cop_m) ** 2
+                       + ((p[2] - ld.cop[2]) * error.fore_aft_bw * bw) ** 2
+                       + ((p[0] - ld.cop[0]) * error.vertical_bw * bw) ** 2)
+                out[k, COORDINATES.index(j)] = np.sqrt(var)
+    return out
+
+
 def estimate_torques(
     biped: Biped,
     ests: list[Estimate],
@@ -114,12 +166,14 @@ def estimate_torques(
     lowpass_hz: float = 0.0,
     fore_aft: str = "dynamics",
     to_lead: float = 0.0,
+    load_error: LoadError | None = None,
 ) -> WearableTorques:
     """Torques and uncertainty for an estimate stream; contact from its own kinematics
     (Zeni events) unless ``events`` are given (``hs_delay``, ``to_lead``: see
     :func:`contact_time`); ``cop``, ``fore_aft`` as
     :func:`exo_dynamics.ground_reaction.estimate`; ``lowpass_hz`` > 0 low-passes the total
-    wrench (:func:`exo_sensors.joint_filter.zero_lag_lowpass`, 4th order two-pass).
+    wrench (:func:`exo_sensors.joint_filter.zero_lag_lowpass`, 4th order two-pass);
+    ``load_error``: the loads' model error, added to the std (:func:`model_error_std`).
     """
     t = np.array([e.t for e in ests])
     q, qd, qdd = (np.array([getattr(e, a) for e in ests]) for a in ("q", "qd", "qdd"))
@@ -137,9 +191,13 @@ def estimate_torques(
         biped, t, q, qd, qdd, iv, var, rule=rule, cop=cop, wrench_filter=filt,  # type: ignore[arg-type]
         fore_aft=fore_aft,
     )
+    std, model = res.tau_std, None
+    if load_error is not None and not load_error.off:
+        model = model_error_std(biped, q, res.loads, load_error)
+        std = np.sqrt(std**2 + model**2)
     return WearableTorques(
-        t, res.tau, res.tau_std, res.tau_std_kinematics, res.wrench, res.loads, res.support,
-        evs, plate_tau,
+        t, res.tau, std, res.tau_std_kinematics, res.wrench, res.loads, res.support,
+        evs, plate_tau, model,
     )
 
 
@@ -221,6 +279,7 @@ def apply(
             lowpass_hz=getattr(cfg.grf, "lowpass_hz", 0.0),
             fore_aft=getattr(cfg.grf, "fore_aft", "dynamics"),
             to_lead=getattr(cfg.grf, "toe_off_lead", 0.0),
+            load_error=load_error(cfg.grf),
         )
     except gr.GroundReactionError as exc:
         notes.append(f"grf.source estimated: {exc}; plate-based torques kept")

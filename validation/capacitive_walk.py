@@ -185,7 +185,7 @@ def evaluate(bag: str | Path, cfg: PipelineConfig, skip: float = 2.0,
     wt = wearable_torques.estimate_torques(
         biped, ests, hs_delay=cfg.grf.heel_strike_delay, cop=cfg.grf.cop,
         lowpass_hz=cfg.grf.lowpass_hz, rule=cfg.grf.split, fore_aft=cfg.grf.fore_aft,
-        to_lead=cfg.grf.toe_off_lead,
+        to_lead=cfg.grf.toe_off_lead, load_error=wearable_torques.load_error(cfg.grf),
     )
     keep = t >= t[0] + skip
     mass = cfg.subject.mass
@@ -207,6 +207,10 @@ def evaluate(bag: str | Path, cfg: PipelineConfig, skip: float = 2.0,
         ss = keep & (meas_f[:, 2] > 0.2 * bw) & (belts.force[other][:, 2] < CONTACT_N)
         ss &= np.isfinite(est_c)
         fig[f"cop_rmse_cm_{s}"] = 100 * _rms(est_c[ss] - (belts.cop[foot][ss, 0] - d[ss]))
+        loaded = keep & np.array([foot in ld for ld in wt.loads])  # estimated stance
+        for axis, name in ((0, "fore_aft"), (2, "vertical")):
+            err = est_f[loaded, axis] - meas_f[loaded, axis]
+            fig[f"stance_{name}_rmse_bw_{s}"] = 100 * _rms(err) / bw
         hs_ref, to_ref = belt_events(t, meas_f[:, 2])
         leg = "right" if s == "r" else "left"
         def times(kind: str, leg: str = leg) -> np.ndarray:
@@ -265,9 +269,23 @@ def _override(cfg: PipelineConfig, pairs: list[str]) -> PipelineConfig:
     kw: dict[str, object] = {}
     for p in pairs:
         key, _, val = p.partition("=")
-        numeric = ("lowpass_hz", "heel_strike_delay", "toe_off_lead")
+        numeric = ("lowpass_hz", "heel_strike_delay", "toe_off_lead", "cop_std",
+                   "fore_aft_std", "vertical_std")
         kw[key] = float(val) if key in numeric else val
     return replace(cfg, grf=replace(cfg.grf, **kw))
+
+
+def fit_load_error(reps: list[TrialReport]) -> wearable_torques.LoadError:
+    """The loads' model error from the given (development) trials: the RMS over trials and
+    feet of the single-support COP error and the stance force errors.
+    """
+    def pooled(key: str) -> float:
+        return float(np.sqrt(np.mean([r.figures[f"{key}_{s}"] ** 2 for r in reps for s in "rl"])))
+
+    return wearable_torques.LoadError(
+        pooled("cop_rmse_cm") / 100, pooled("stance_fore_aft_rmse_bw") / 100,
+        pooled("stance_vertical_rmse_bw") / 100,
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -278,18 +296,26 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--table", action="store_true", help="markdown rows of the goal figures")
     p.add_argument("--grf", nargs="*", default=[], metavar="KEY=VALUE",
                    help="override grf settings of the bag's config, e.g. cop=moment")
+    p.add_argument("--fit-load-error", action="store_true",
+                   help="print the loads' model error (grf.cop_std ...) fitted on these bags")
     args = p.parse_args(argv)
     if args.table:
         print(table_header())
+    reps = []
     for bag in args.bags:
         cfg = _override(load_config(str(bag).rstrip("/") + ".yaml"), args.grf)
         rep = evaluate(bag, cfg, start=args.start)
+        reps.append(rep)
         if args.table:
             print(table_row(rep), flush=True)
             continue
         print(f"{rep.name}: IMU-belt sync lag {rep.sync_lag_ms:+.0f} ms")
         for k, v in rep.figures.items():
             print(f"  {k:<24} {v:8.3f}")
+    if args.fit_load_error:
+        e = fit_load_error(reps)
+        print(f"grf: {{cop_std: {e.cop_m:.3f}, fore_aft_std: {e.fore_aft_bw:.3f}, "
+              f"vertical_std: {e.vertical_bw:.3f}}}")
     return 0
 
 

@@ -426,3 +426,40 @@ def test_heel_strike_delay_moves_kinematic_strikes_only() -> None:
     for kind, source in ((ge.TOE_OFF, ge.SOURCE_KINEMATICS), (ge.HEEL_STRIKE, ge.SOURCE_IMU),
                          (ge.HEEL_STRIKE, ge.SOURCE_FORCEPLATE)):  # fmt: skip
         assert wt.contact_time(ev(kind, source)) == 1.0
+
+
+def test_model_error_levers_are_the_inverse_dynamics_sensitivities() -> None:
+    """The load-error std of each leg joint equals the torque change, through the inverse
+    dynamics (an independent formulation), of moving that foot's COP by ``cop_m``, or of
+    adding ``fore_aft_bw`` or ``vertical_bw`` of body weight to its force.
+    """
+    from exo_dynamics.contact import FootLoad
+
+    biped = build_biped(make_subject(70.0, 1.75))
+    q = np.zeros(len(COORDINATES))
+    q[COORDINATES.index("hip_r")], q[COORDINATES.index("knee_r")] = 0.3, 0.5
+    q[COORDINATES.index("ankle_r")], q[COORDINATES.index("pelvis_z")] = -0.1, 0.9
+    load = FootLoad(np.array([60.0, 0.0, 650.0]), np.array([0.15, -0.1, 0.0]))
+    bw = float(np.sum([i.mass for i in biped.model.inertias])) * 9.81
+    zero = np.zeros(len(COORDINATES))
+
+    def tau(ld: FootLoad) -> np.ndarray:
+        pq = biped.to_pin(q)
+        return biped.from_pin(rnea_with_loads(biped, pq, pq * 0, pq * 0, {"foot_r": ld.wrench}))
+
+    base = tau(load)
+    shifts = {
+        "cop": FootLoad(load.force, load.cop + np.array([0.03, 0.0, 0.0])),
+        "fore_aft": FootLoad(load.force + np.array([0.05 * bw, 0.0, 0.0]), load.cop),
+        "vertical": FootLoad(load.force + np.array([0.0, 0.0, 0.08 * bw]), load.cop),
+    }
+    errors = {"cop": wt.LoadError(cop_m=0.03), "fore_aft": wt.LoadError(fore_aft_bw=0.05),
+              "vertical": wt.LoadError(vertical_bw=0.08)}
+    for name, moved in shifts.items():
+        std = wt.model_error_std(biped, q[None], [{"foot_r": load}], errors[name])[0]
+        for j in ("hip_r", "knee_r", "ankle_r"):
+            i = COORDINATES.index(j)
+            assert std[i] == pytest.approx(abs(tau(moved)[i] - base[i]), rel=1e-6, abs=1e-9), (
+                name, j)
+        assert np.all(std[[COORDINATES.index(j) for j in ("hip_l", "knee_l", "ankle_l")]]
+                      == zero[:3])

@@ -130,14 +130,17 @@ def test_torques_closer_to_plate_based_than_before(reports: dict, sub: str) -> N
     assert mean_new < mean_old
 
 
-@pytest.mark.xfail(strict=True, reason="issue 18 open: the published std covers 53-67 % of "
-                   "the hip/knee errors within 1 std on subjects 01 and 08, not 68 % "
-                   "(docs/wearable_real_data.md)")
-@pytest.mark.parametrize("sub", sorted(SUBJECTS))
+@pytest.mark.parametrize("sub", [
+    pytest.param("01", marks=pytest.mark.xfail(
+        strict=True, reason="issue 18 open: with the load-error term the knee_r std covers 63 % "
+        "of subject 01's errors on the shipped 12 s (70 % pooled over 01-03, 20 s)")),
+    "08",
+])
 def test_published_torque_std_is_of_the_right_size(reports: dict, sub: str) -> None:
     """The std must cover most real errors without being vacuous: within 1 std for at least
     68 % of the frames (a Gaussian's share), and an RMS std below 2 N m/kg (a healthy walk's
-    whole hip/knee moment range).
+    whole hip/knee moment range). The std includes the loads' model error the importer
+    writes (``grf.cop_std``, fitted on subjects 01-03): held-out subject 08 is the test.
     """
     f = reports[sub][0].figures
     for j in cw.HIP_KNEE:
