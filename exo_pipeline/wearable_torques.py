@@ -32,6 +32,7 @@ from exo_dynamics import ground_reaction as gr
 from exo_dynamics.model import BASE, COORDINATES, FEET, JOINTS, Biped
 from exo_pipeline.gait_outputs import KinematicEventStep, kinematic_events
 from exo_sensors import gait_events as ge
+from exo_sensors.imu_model import GRAVITY
 from exo_sensors.joint_filter import Estimate, zero_lag_lowpass
 
 GRF_SOURCES = ("plates", "estimated")
@@ -67,6 +68,7 @@ class WearableTorques:
     events: list[ge.GaitEvent] = field(default_factory=list)
     plate_tau: np.ndarray | None = None  # plate-based torques of the same frames
     tau_std_model: np.ndarray | None = None  # the ground-reaction model-error part of tau_std
+    untrusted: dict[str, np.ndarray] = field(default_factory=dict)  # reason -> frames (trust_flags)
 
     def agreement(self) -> dict[str, float] | None:
         """RMS difference (N m) per joint between estimated and plate-based torques."""
@@ -153,6 +155,44 @@ def model_error_std(biped: Biped, q: np.ndarray, loads: list[dict[str, gr.FootLo
                        + ((p[0] - ld.cop[0]) * error.vertical_bw * bw) ** 2)
                 out[k, COORDINATES.index(j)] = np.sqrt(var)
     return out
+
+
+TRUST_REASONS = ("vertical force off body weight over a stride", "pulling vertical force",
+                 "long double support")
+
+
+def trust_flags(t: np.ndarray, wrench: np.ndarray, support: list[gr.Support], mass: float,
+                events: list[ge.GaitEvent] | None = None, vertical_tol: float = 0.15,
+                max_double: float = 0.4) -> dict[str, np.ndarray]:
+    """Per frame, the reasons (``TRUST_REASONS``) not to trust the estimated torques.
+
+    Bool arrays of ``t``'s length, one per reason:
+
+    * the total vertical force averaged over the stride around the frame (centred, the
+      median heel-strike interval, 1.2 s without one) is more than ``vertical_tol`` of body
+      weight from it: over a stride the body's mean vertical acceleration is zero, so the
+      kinematics that give it are wrong;
+    * the total vertical force pulls (below zero);
+    * double support has lasted over ``max_double`` s: contact is ambiguous.
+    """
+    t = np.asarray(t, float)
+    fz = np.asarray(wrench, float)[:, 1]
+    bw = mass * GRAVITY
+    hs = sorted(e.time for e in events or [] if e.event == ge.HEEL_STRIKE and e.leg == "right")
+    stride = float(np.median(np.diff(hs))) if len(hs) > 2 else 1.2
+    rate = 1.0 / float(np.median(np.diff(t))) if t.size > 1 else 1.0
+    n = max(round(stride * rate), 1)
+    k = np.ones(n)
+    mean = np.convolve(fz, k, "same") / np.convolve(np.ones_like(fz), k, "same")
+    double = np.array([s.double for s in support])
+    run = np.zeros(t.size)
+    for i in range(1, t.size):
+        run[i] = run[i - 1] + (t[i] - t[i - 1]) if double[i] and double[i - 1] else 0.0
+    return {
+        TRUST_REASONS[0]: np.abs(mean / bw - 1.0) > vertical_tol,
+        TRUST_REASONS[1]: fz < 0.0,
+        TRUST_REASONS[2]: run > max_double,
+    }
 
 
 def estimate_torques(
@@ -290,6 +330,16 @@ def apply(
         f"support split {RULE_NAMES[getattr(cfg.grf, 'split', 'vpp')]}; torque std on "
         + UNCERTAINTY_TOPIC
     )
+    mass = getattr(getattr(cfg, "subject", None), "mass", None)
+    if mass:
+        wt.untrusted = trust_flags(wt.t, wt.wrench, wt.support, float(mass), wt.events)
+        bad = {r: int(m.sum()) for r, m in wt.untrusted.items() if m.any()}
+        if bad:
+            n = int(np.any(list(wt.untrusted.values()), axis=0).sum())
+            notes.append(
+                f"warning: estimated torques not to be trusted in {n} of {wt.t.size} frames ("
+                + ", ".join(f"{r}: {c}" for r, c in bad.items()) + ")"
+            )
     agree = wt.agreement()
     if agree is not None:
         notes.append(

@@ -226,6 +226,14 @@ def evaluate(bag: str | Path, cfg: PipelineConfig, skip: float = 2.0,
             fig[f"{kind}_mean_ms_{s}"] = 1000 * float(np.mean(err)) if err.size else np.nan
             fig[f"{kind}_mae_ms_{s}"] = 1000 * float(np.mean(np.abs(err))) if err.size else np.nan
             fig[f"{kind}_found_{s}"] = float(err.size) / max(int(np.sum(ref > lo)), 1)
+    flags = wearable_torques.trust_flags(t, wt.wrench, wt.support, mass, wt.events)
+    flagged = np.any(list(flags.values()), axis=0)
+    for reason, m in flags.items():
+        fig[f"flagged_share: {reason}"] = float(np.mean(m[keep]))
+    fig["flagged_share"] = float(np.mean(flagged[keep]))
+    err = (wt.tau - ref_tau)[:, [COORDINATES.index(j) for j in HIP_KNEE]] / mass
+    for name, m in (("flagged", keep & flagged), ("trusted", keep & ~flagged)):
+        fig[f"tau_rmse_nmkg_{name}"] = _rms(err[m]) if m.any() else np.nan
     for j in HIP_KNEE:
         i = COORDINATES.index(j)
         a, b = wt.tau[keep, i], ref_tau[keep, i]

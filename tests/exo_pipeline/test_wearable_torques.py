@@ -463,3 +463,30 @@ def test_model_error_levers_are_the_inverse_dynamics_sensitivities() -> None:
                 name, j)
         assert np.all(std[[COORDINATES.index(j) for j in ("hip_l", "knee_l", "ankle_l")]]
                       == zero[:3])
+
+
+def test_trust_flags_name_implausible_ground_reactions() -> None:
+    """Each flag fires on the fault it names and on nothing else: a stride-mean vertical
+    force 30 % below body weight (the physical oracle: over a stride it must average one
+    body weight), a pulling frame, a double support held for 0.5 s.
+    """
+    from exo_dynamics.ground_reaction import Support
+    from exo_sensors.imu_model import GRAVITY
+
+    mass, rate = 70.0, 100.0
+    t = np.arange(0.0, 6.0, 1.0 / rate)
+    bw = mass * GRAVITY
+    fz = bw * (1.0 + 0.3 * np.sin(2 * np.pi * t / 0.6))  # two bumps a 1.2-s stride
+    fz[t >= 4.0] *= 0.7  # the last 2 s: kinematics that lose 30 % of the weight
+    fz[150] = -5.0
+    wrench = np.column_stack([np.zeros_like(t), fz, np.zeros_like(t)])
+    double = (t >= 1.0) & (t < 1.5)
+    support = [Support(("foot_r", "foot_l") if d else ("foot_r",)) for d in double]
+    flags = wt.trust_flags(t, wrench, support, mass)
+    vertical, pulling, long_ds = (flags[r] for r in wt.TRUST_REASONS)
+    assert not vertical[t < 3.0].any()
+    assert vertical[t >= 4.7].all()
+    assert np.flatnonzero(pulling).tolist() == [150]
+    assert not long_ds[t < 1.395].any()  # the frame at 0.4 s is the boundary
+    assert long_ds[(t > 1.41) & (t < 1.5)].all()
+    assert not long_ds[t >= 1.5].any()
