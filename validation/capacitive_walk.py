@@ -296,6 +296,44 @@ def fit_load_error(reps: list[TrialReport]) -> wearable_torques.LoadError:
     )
 
 
+LEGS = ("hip_r", "knee_r", "ankle_r", "hip_l", "knee_l", "ankle_l")
+
+
+def leg_angles(bag: str | Path, cfg: PipelineConfig, start: float = 0.0
+               ) -> tuple[np.ndarray, np.ndarray, list[tuple[float, str]]]:
+    """(stamps, leg angles (T, 6, ``LEGS``), re-initialisations) of the configured chain EKF
+    run causally from ``start`` s.
+    """
+    trial = load_trial(bag, cfg)
+    if trial.sensors is None:
+        raise SystemExit(f"{bag}: not an IMU trial (kinematics.source: imu)")
+    est = trial.sensors.estimator(cfg.biped())
+    idx = [COORDINATES.index(j) for j in LEGS]
+    steps = [s for s in trial.sensors.steps if s[0] >= start]
+    q = np.array([est.step(t, rs).q[idx] for t, rs in steps])
+    chain = getattr(est, "ekf", est)
+    return np.array([t for t, _ in steps]), q, list(getattr(chain, "reset_times", []))
+
+
+def start_table(bag: str | Path, cfg: PipelineConfig, first: float = 5.0, stride: float = 1.2,
+                until: float = 12.0) -> list[str]:
+    """Lines: per start every 10 % of ``stride`` from ``first`` s, the angle RMSE per joint
+    (deg) against the run from the first sample, over 1 s after the start to ``until``.
+    """
+    t_ref, q_ref, resets = leg_angles(bag, cfg)
+    lines = [f"{Path(bag).name} from the first sample: re-initialisations {resets}"]
+    for phase in np.arange(10) / 10:
+        t0 = first + phase * stride
+        t, q, resets = leg_angles(bag, cfg, t0)
+        k = int(np.searchsorted(t_ref, t[0]))
+        err = np.rad2deg(q - q_ref[k : k + len(t)])
+        m = (t >= t0 + 1.0) & (t < until)
+        rms = np.sqrt(np.mean(err[m] ** 2, axis=0))
+        lines.append(f"  start {t0:.2f} s: RMSE {' '.join(f'{v:.2f}' for v in rms)} deg "
+                     f"({'/'.join(LEGS)}); re-initialisations {resets}")
+    return lines
+
+
 def main(argv: list[str] | None = None) -> int:
     """Print the figures of each bag given (``--table``: one markdown row each)."""
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -304,6 +342,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--table", action="store_true", help="markdown rows of the goal figures")
     p.add_argument("--grf", nargs="*", default=[], metavar="KEY=VALUE",
                    help="override grf settings of the bag's config, e.g. cop=moment")
+    p.add_argument("--starts", action="store_true",
+                   help="angle RMSE of late starts every 10 %% of a stride against the first")
     p.add_argument("--fit-load-error", action="store_true",
                    help="print the loads' model error (grf.cop_std ...) fitted on these bags")
     args = p.parse_args(argv)
@@ -312,6 +352,9 @@ def main(argv: list[str] | None = None) -> int:
     reps = []
     for bag in args.bags:
         cfg = _override(load_config(str(bag).rstrip("/") + ".yaml"), args.grf)
+        if args.starts:
+            print("\n".join(start_table(bag, cfg)), flush=True)
+            continue
         rep = evaluate(bag, cfg, start=args.start)
         reps.append(rep)
         if args.table:
