@@ -111,6 +111,9 @@ class Grf(_Section):
     implausible: Annotated[Literal["warn", "reject"] | None, Field(
         description="a plate sample above 5 body weights: used and warned about, or rejected"
     )] = None
+    cop_std: Annotated[float, Field(ge=0.0, le=1.0)] | None = None
+    fore_aft_std: Annotated[float, Field(ge=0.0, le=1.0)] | None = None
+    vertical_std: Annotated[float, Field(ge=0.0, le=1.0)] | None = None
 
 
 class ImuMount(_Section):
@@ -135,6 +138,9 @@ class ChainEkf(_Section):
     bias_psd: NonNegative | None = None
     use_gyro: bool | None = None
     use_orientation: bool | None = None
+    nis_window: Positive | None = None
+    nis_bound: Positive | None = None
+    reinit: bool | None = None
 
 
 class Complementary(_Section):

@@ -26,11 +26,13 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
 from exo_dynamics import ground_reaction as gr
 from exo_dynamics.model import BASE, COORDINATES, FEET, JOINTS, Biped
 from exo_pipeline.gait_outputs import KinematicEventStep, kinematic_events
 from exo_sensors import gait_events as ge
+from exo_sensors.imu_model import GRAVITY
 from exo_sensors.joint_filter import Estimate, zero_lag_lowpass
 
 GRF_SOURCES = ("plates", "estimated")
@@ -65,6 +67,8 @@ class WearableTorques:
     support: list[gr.Support]
     events: list[ge.GaitEvent] = field(default_factory=list)
     plate_tau: np.ndarray | None = None  # plate-based torques of the same frames
+    tau_std_model: np.ndarray | None = None  # the ground-reaction model-error part of tau_std
+    untrusted: dict[str, np.ndarray] = field(default_factory=dict)  # reason -> frames (trust_flags)
 
     def agreement(self) -> dict[str, float] | None:
         """RMS difference (N m) per joint between estimated and plate-based torques."""
@@ -103,6 +107,94 @@ def intervals(
     )
 
 
+@dataclass(frozen=True)
+class LoadError:
+    """Model error of an estimated foot load (1 sigma): centre of pressure along the walking
+    direction (m), fore-aft and vertical force (fractions of body weight). Each enters a
+    leg joint's torque through its lever: ``Fz`` for the COP, the joint's height above the
+    COP for ``Fx``, its fore-aft distance from the COP for ``Fz``; taken independent.
+    """
+
+    cop_m: float = 0.0
+    fore_aft_bw: float = 0.0
+    vertical_bw: float = 0.0
+
+    @property
+    def off(self) -> bool:
+        """True when every term is zero."""
+        return not (self.cop_m or self.fore_aft_bw or self.vertical_bw)
+
+
+def load_error(grf: Any) -> LoadError:
+    """The :class:`LoadError` of a ``grf`` config section (``cop_std`` m, ``fore_aft_std``
+    and ``vertical_std`` fractions of body weight; absent = 0).
+    """
+    return LoadError(float(getattr(grf, "cop_std", 0.0)), float(getattr(grf, "fore_aft_std", 0.0)),
+                     float(getattr(grf, "vertical_std", 0.0)))
+
+
+def model_error_std(biped: Biped, q: np.ndarray, loads: list[dict[str, gr.FootLoad]],
+                    error: LoadError) -> np.ndarray:
+    """Torque std (T, 9, ``COORDINATES``) of the hip, knee and ankle of each loaded leg from
+    ``error`` in that foot's estimated load (:class:`LoadError`); zero elsewhere.
+    """
+    model, data = biped.model, biped.data
+    bw = pin.computeTotalMass(model) * float(np.linalg.norm(model.gravity.linear))
+    out = np.zeros((len(loads), len(COORDINATES)))
+    for k, frame in enumerate(loads):
+        if not frame:
+            continue
+        pin.forwardKinematics(model, data, biped.to_pin(q[k]))
+        for foot, ld in frame.items():
+            side = foot[-1]
+            fz = float(ld.force[2])
+            for j in (f"hip_{side}", f"knee_{side}", f"ankle_{side}"):
+                p = data.oMi[model.getJointId(j)].translation
+                var = ((fz * error.cop_m) ** 2
+                       + ((p[2] - ld.cop[2]) * error.fore_aft_bw * bw) ** 2
+                       + ((p[0] - ld.cop[0]) * error.vertical_bw * bw) ** 2)
+                out[k, COORDINATES.index(j)] = np.sqrt(var)
+    return out
+
+
+TRUST_REASONS = ("vertical force off body weight over a stride", "pulling vertical force",
+                 "long double support")
+
+
+def trust_flags(t: np.ndarray, wrench: np.ndarray, support: list[gr.Support], mass: float,
+                events: list[ge.GaitEvent] | None = None, vertical_tol: float = 0.15,
+                max_double: float = 0.4) -> dict[str, np.ndarray]:
+    """Per frame, the reasons (``TRUST_REASONS``) not to trust the estimated torques.
+
+    Bool arrays of ``t``'s length, one per reason:
+
+    * the total vertical force averaged over the stride around the frame (centred, the
+      median heel-strike interval, 1.2 s without one) is more than ``vertical_tol`` of body
+      weight from it: over a stride the body's mean vertical acceleration is zero, so the
+      kinematics that give it are wrong;
+    * the total vertical force pulls (below zero);
+    * double support has lasted over ``max_double`` s: contact is ambiguous.
+    """
+    t = np.asarray(t, float)
+    fz = np.asarray(wrench, float)[:, 1]
+    bw = mass * GRAVITY
+    hs = sorted(e.time for e in events or [] if e.event == ge.HEEL_STRIKE and e.leg == "right")
+    stride = float(np.median(np.diff(hs))) if len(hs) > 2 else 1.2
+    rate = 1.0 / float(np.median(np.diff(t))) if t.size > 1 else 1.0
+    n = max(round(stride * rate), 1)
+    k = np.ones(n)
+    mean = np.convolve(fz, k, "same") / np.convolve(np.ones_like(fz), k, "same")
+    double = np.array([s.double for s in support])
+    run = np.zeros(t.size)
+    for i in range(1, t.size):
+        run[i] = run[i - 1] + (t[i] - t[i - 1]) if double[i] and double[i - 1] else 0.0
+    return {
+        TRUST_REASONS[0]: np.abs(mean / bw - 1.0) > vertical_tol,
+        TRUST_REASONS[1]: fz < 0.0,
+        TRUST_REASONS[2]: run > max_double,
+    }
+
+
 def estimate_torques(
     biped: Biped,
     ests: list[Estimate],
@@ -114,12 +206,14 @@ def estimate_torques(
     lowpass_hz: float = 0.0,
     fore_aft: str = "dynamics",
     to_lead: float = 0.0,
+    load_error: LoadError | None = None,
 ) -> WearableTorques:
     """Torques and uncertainty for an estimate stream; contact from its own kinematics
     (Zeni events) unless ``events`` are given (``hs_delay``, ``to_lead``: see
     :func:`contact_time`); ``cop``, ``fore_aft`` as
     :func:`exo_dynamics.ground_reaction.estimate`; ``lowpass_hz`` > 0 low-passes the total
-    wrench (:func:`exo_sensors.joint_filter.zero_lag_lowpass`, 4th order two-pass).
+    wrench (:func:`exo_sensors.joint_filter.zero_lag_lowpass`, 4th order two-pass);
+    ``load_error``: the loads' model error, added to the std (:func:`model_error_std`).
     """
     t = np.array([e.t for e in ests])
     q, qd, qdd = (np.array([getattr(e, a) for e in ests]) for a in ("q", "qd", "qdd"))
@@ -137,9 +231,13 @@ def estimate_torques(
         biped, t, q, qd, qdd, iv, var, rule=rule, cop=cop, wrench_filter=filt,  # type: ignore[arg-type]
         fore_aft=fore_aft,
     )
+    std, model = res.tau_std, None
+    if load_error is not None and not load_error.off:
+        model = model_error_std(biped, q, res.loads, load_error)
+        std = np.sqrt(std**2 + model**2)
     return WearableTorques(
-        t, res.tau, res.tau_std, res.tau_std_kinematics, res.wrench, res.loads, res.support,
-        evs, plate_tau,
+        t, res.tau, std, res.tau_std_kinematics, res.wrench, res.loads, res.support,
+        evs, plate_tau, model,
     )
 
 
@@ -221,6 +319,7 @@ def apply(
             lowpass_hz=getattr(cfg.grf, "lowpass_hz", 0.0),
             fore_aft=getattr(cfg.grf, "fore_aft", "dynamics"),
             to_lead=getattr(cfg.grf, "toe_off_lead", 0.0),
+            load_error=load_error(cfg.grf),
         )
     except gr.GroundReactionError as exc:
         notes.append(f"grf.source estimated: {exc}; plate-based torques kept")
@@ -231,6 +330,16 @@ def apply(
         f"support split {RULE_NAMES[getattr(cfg.grf, 'split', 'vpp')]}; torque std on "
         + UNCERTAINTY_TOPIC
     )
+    mass = getattr(getattr(cfg, "subject", None), "mass", None)
+    if mass:
+        wt.untrusted = trust_flags(wt.t, wt.wrench, wt.support, float(mass), wt.events)
+        bad = {r: int(m.sum()) for r, m in wt.untrusted.items() if m.any()}
+        if bad:
+            n = int(np.any(list(wt.untrusted.values()), axis=0).sum())
+            notes.append(
+                f"warning: estimated torques not to be trusted in {n} of {wt.t.size} frames ("
+                + ", ".join(f"{r}: {c}" for r, c in bad.items()) + ")"
+            )
     agree = wt.agreement()
     if agree is not None:
         notes.append(

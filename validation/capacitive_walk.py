@@ -185,7 +185,7 @@ def evaluate(bag: str | Path, cfg: PipelineConfig, skip: float = 2.0,
     wt = wearable_torques.estimate_torques(
         biped, ests, hs_delay=cfg.grf.heel_strike_delay, cop=cfg.grf.cop,
         lowpass_hz=cfg.grf.lowpass_hz, rule=cfg.grf.split, fore_aft=cfg.grf.fore_aft,
-        to_lead=cfg.grf.toe_off_lead,
+        to_lead=cfg.grf.toe_off_lead, load_error=wearable_torques.load_error(cfg.grf),
     )
     keep = t >= t[0] + skip
     mass = cfg.subject.mass
@@ -207,6 +207,10 @@ def evaluate(bag: str | Path, cfg: PipelineConfig, skip: float = 2.0,
         ss = keep & (meas_f[:, 2] > 0.2 * bw) & (belts.force[other][:, 2] < CONTACT_N)
         ss &= np.isfinite(est_c)
         fig[f"cop_rmse_cm_{s}"] = 100 * _rms(est_c[ss] - (belts.cop[foot][ss, 0] - d[ss]))
+        loaded = keep & np.array([foot in ld for ld in wt.loads])  # estimated stance
+        for axis, name in ((0, "fore_aft"), (2, "vertical")):
+            err = est_f[loaded, axis] - meas_f[loaded, axis]
+            fig[f"stance_{name}_rmse_bw_{s}"] = 100 * _rms(err) / bw
         hs_ref, to_ref = belt_events(t, meas_f[:, 2])
         leg = "right" if s == "r" else "left"
         def times(kind: str, leg: str = leg) -> np.ndarray:
@@ -222,6 +226,14 @@ def evaluate(bag: str | Path, cfg: PipelineConfig, skip: float = 2.0,
             fig[f"{kind}_mean_ms_{s}"] = 1000 * float(np.mean(err)) if err.size else np.nan
             fig[f"{kind}_mae_ms_{s}"] = 1000 * float(np.mean(np.abs(err))) if err.size else np.nan
             fig[f"{kind}_found_{s}"] = float(err.size) / max(int(np.sum(ref > lo)), 1)
+    flags = wearable_torques.trust_flags(t, wt.wrench, wt.support, mass, wt.events)
+    flagged = np.any(list(flags.values()), axis=0)
+    for reason, m in flags.items():
+        fig[f"flagged_share: {reason}"] = float(np.mean(m[keep]))
+    fig["flagged_share"] = float(np.mean(flagged[keep]))
+    err = (wt.tau - ref_tau)[:, [COORDINATES.index(j) for j in HIP_KNEE]] / mass
+    for name, m in (("flagged", keep & flagged), ("trusted", keep & ~flagged)):
+        fig[f"tau_rmse_nmkg_{name}"] = _rms(err[m]) if m.any() else np.nan
     for j in HIP_KNEE:
         i = COORDINATES.index(j)
         a, b = wt.tau[keep, i], ref_tau[keep, i]
@@ -265,9 +277,61 @@ def _override(cfg: PipelineConfig, pairs: list[str]) -> PipelineConfig:
     kw: dict[str, object] = {}
     for p in pairs:
         key, _, val = p.partition("=")
-        numeric = ("lowpass_hz", "heel_strike_delay", "toe_off_lead")
+        numeric = ("lowpass_hz", "heel_strike_delay", "toe_off_lead", "cop_std",
+                   "fore_aft_std", "vertical_std")
         kw[key] = float(val) if key in numeric else val
     return replace(cfg, grf=replace(cfg.grf, **kw))
+
+
+def fit_load_error(reps: list[TrialReport]) -> wearable_torques.LoadError:
+    """The loads' model error from the given (development) trials: the RMS over trials and
+    feet of the single-support COP error and the stance force errors.
+    """
+    def pooled(key: str) -> float:
+        return float(np.sqrt(np.mean([r.figures[f"{key}_{s}"] ** 2 for r in reps for s in "rl"])))
+
+    return wearable_torques.LoadError(
+        pooled("cop_rmse_cm") / 100, pooled("stance_fore_aft_rmse_bw") / 100,
+        pooled("stance_vertical_rmse_bw") / 100,
+    )
+
+
+LEGS = ("hip_r", "knee_r", "ankle_r", "hip_l", "knee_l", "ankle_l")
+
+
+def leg_angles(bag: str | Path, cfg: PipelineConfig, start: float = 0.0
+               ) -> tuple[np.ndarray, np.ndarray, list[tuple[float, str]]]:
+    """(stamps, leg angles (T, 6, ``LEGS``), re-initialisations) of the configured chain EKF
+    run causally from ``start`` s.
+    """
+    trial = load_trial(bag, cfg)
+    if trial.sensors is None:
+        raise SystemExit(f"{bag}: not an IMU trial (kinematics.source: imu)")
+    est = trial.sensors.estimator(cfg.biped())
+    idx = [COORDINATES.index(j) for j in LEGS]
+    steps = [s for s in trial.sensors.steps if s[0] >= start]
+    q = np.array([est.step(t, rs).q[idx] for t, rs in steps])
+    chain = getattr(est, "ekf", est)
+    return np.array([t for t, _ in steps]), q, list(getattr(chain, "reset_times", []))
+
+
+def start_table(bag: str | Path, cfg: PipelineConfig, first: float = 5.0, stride: float = 1.2,
+                until: float = 12.0) -> list[str]:
+    """Lines: per start every 10 % of ``stride`` from ``first`` s, the angle RMSE per joint
+    (deg) against the run from the first sample, over 1 s after the start to ``until``.
+    """
+    t_ref, q_ref, resets = leg_angles(bag, cfg)
+    lines = [f"{Path(bag).name} from the first sample: re-initialisations {resets}"]
+    for phase in np.arange(10) / 10:
+        t0 = first + phase * stride
+        t, q, resets = leg_angles(bag, cfg, t0)
+        k = int(np.searchsorted(t_ref, t[0]))
+        err = np.rad2deg(q - q_ref[k : k + len(t)])
+        m = (t >= t0 + 1.0) & (t < until)
+        rms = np.sqrt(np.mean(err[m] ** 2, axis=0))
+        lines.append(f"  start {t0:.2f} s: RMSE {' '.join(f'{v:.2f}' for v in rms)} deg "
+                     f"({'/'.join(LEGS)}); re-initialisations {resets}")
+    return lines
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -278,18 +342,31 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--table", action="store_true", help="markdown rows of the goal figures")
     p.add_argument("--grf", nargs="*", default=[], metavar="KEY=VALUE",
                    help="override grf settings of the bag's config, e.g. cop=moment")
+    p.add_argument("--starts", action="store_true",
+                   help="angle RMSE of late starts every 10 %% of a stride against the first")
+    p.add_argument("--fit-load-error", action="store_true",
+                   help="print the loads' model error (grf.cop_std ...) fitted on these bags")
     args = p.parse_args(argv)
     if args.table:
         print(table_header())
+    reps = []
     for bag in args.bags:
         cfg = _override(load_config(str(bag).rstrip("/") + ".yaml"), args.grf)
+        if args.starts:
+            print("\n".join(start_table(bag, cfg)), flush=True)
+            continue
         rep = evaluate(bag, cfg, start=args.start)
+        reps.append(rep)
         if args.table:
             print(table_row(rep), flush=True)
             continue
         print(f"{rep.name}: IMU-belt sync lag {rep.sync_lag_ms:+.0f} ms")
         for k, v in rep.figures.items():
             print(f"  {k:<24} {v:8.3f}")
+    if args.fit_load_error:
+        e = fit_load_error(reps)
+        print(f"grf: {{cop_std: {e.cop_m:.3f}, fore_aft_std: {e.fore_aft_bw:.3f}, "
+              f"vertical_std: {e.vertical_bw:.3f}}}")
     return 0
 
 
