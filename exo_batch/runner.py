@@ -11,7 +11,9 @@ from __future__ import annotations
 import fcntl
 import os
 import shutil
+import signal
 import sys
+import threading
 import time
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
@@ -224,49 +226,63 @@ def _threads(client: Any) -> int:
     return max(1, sum(client.nthreads().values()))
 
 
+@contextmanager
+def _ctrl_c() -> Iterator[threading.Event]:
+    """Ctrl-C sets an event the batch loop polls (the client's blocking calls must not eat
+    the KeyboardInterrupt); the previous handler comes back after.
+    """
+    stop = threading.Event()
+    if threading.current_thread() is not threading.main_thread():
+        yield stop
+        return
+    old = signal.signal(signal.SIGINT, lambda *_: stop.set())
+    try:
+        yield stop
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
 def _run(todo: list[tuple[TrialSpec, str]], out: Path, write_bag: bool, report: BatchReport,
          results: dict[str, dict[str, Any]], progress: _Progress, client_cluster: tuple[Any, Any]
          ) -> None:
-    from distributed import as_completed
+    from distributed import wait
 
     client, cluster = client_cluster
     by_key: dict[str, tuple[TrialSpec, str]] = {}
     futures: list[Any] = []
     queue = list(todo)
-    in_flight = 0
+    in_flight: list[Any] = []
 
     def submit_up_to(window: int) -> None:
         # As many tasks in flight as worker threads, no more: a worker then holds only the
         # trial it runs, and one that dies takes no queued trial with it.
-        nonlocal in_flight
-        while queue and in_flight < window:
+        while queue and len(in_flight) < window:
             spec, fp = queue.pop(0)
             key = f"exo-trial-{spec.id}-{fp[:12]}"
             by_key[key] = (spec, fp)
             fut = client.submit(run_trial, spec, str(out), fp, write_bag, key=key,
                                 pure=False, retries=0)
             futures.append(fut)
-            pending.add(fut)
-            in_flight += 1
+            in_flight.append(fut)
 
     try:
-        pending = as_completed()
-        submit_up_to(_threads(client))
-        for fut in pending:
-            spec, fp = by_key[fut.key]
-            if fut.status == "finished":
-                outcome = fut.result()
-            else:
-                outcome = record_failure(out, spec, fp, _crash_reason(fut.exception()))
-            fut.release()
-            in_flight -= 1
-            if outcome["status"] == "done":
-                report.done.append(spec.id)
-                results[spec.id] = outcome
-            else:
-                report.failed[spec.id] = outcome["reason"]
+        with _ctrl_c() as stop:
             submit_up_to(_threads(client))
-            progress.update(spec.id, outcome, in_flight)
+            while in_flight:
+                if stop.is_set():
+                    raise KeyboardInterrupt
+                try:
+                    wait(in_flight, timeout=0.25, return_when="FIRST_COMPLETED")
+                except TimeoutError:
+                    continue
+                for fut in [f for f in in_flight if f.done()]:
+                    in_flight.remove(fut)
+                    _collect(fut, by_key[fut.key], out, report, results)
+                    submit_up_to(_threads(client))
+                    spec = by_key[fut.key][0]
+                    outcome = results.get(spec.id) or {"status": "failed",
+                                                        "reason": report.failed[spec.id]}
+                    progress.update(spec.id, outcome, len(in_flight))
     except KeyboardInterrupt:
         report.not_run = [s.id for s, _ in todo
                           if s.id not in results and s.id not in report.failed]
@@ -276,3 +292,19 @@ def _run(todo: list[tuple[TrialSpec, str]], out: Path, write_bag: bool, report: 
         client.close()
         if cluster is not None:
             cluster.close()
+
+
+def _collect(fut: Any, job: tuple[TrialSpec, str], out: Path, report: BatchReport,
+             results: dict[str, dict[str, Any]]) -> None:
+    """A finished task's outcome into the report (a dead worker's task: failed)."""
+    spec, fp = job
+    if fut.status == "finished":
+        outcome = fut.result()
+    else:
+        outcome = record_failure(out, spec, fp, _crash_reason(fut.exception()))
+    fut.release()
+    if outcome["status"] == "done":
+        report.done.append(spec.id)
+        results[spec.id] = outcome
+    else:
+        report.failed[spec.id] = outcome["reason"]

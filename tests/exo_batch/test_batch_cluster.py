@@ -187,8 +187,8 @@ def test_ctrl_c_leaves_nothing_half_written(cohort, tmp_path) -> None:
     manifest = cohort.manifest_copy(tmp_path / "m.yaml", cohort.ids[:6])
     out = tmp_path / "out"
     raw = manifest.read_text()
-    manifest.write_text(raw.replace("trials:", "trials:\n- {id: long, bag: "
-                                    f"{cohort.root / 'long'}}}", 1))
+    longs = "".join(f"\n- {{id: long{k}, bag: {cohort.root / 'long'}}}" for k in range(3))
+    manifest.write_text(raw.replace("trials:", "trials:" + longs, 1))  # 20 s trials first
     proc = subprocess.Popen(
         [str(EXO), "batch", str(manifest), "--out", str(out), "--workers", "2"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
@@ -207,7 +207,7 @@ def test_ctrl_c_leaves_nothing_half_written(cohort, tmp_path) -> None:
     kept = sorted(p.name for p in (out / "trials").iterdir() if not p.name.startswith("."))
     for tid in kept:
         assert (trial_dir(out, tid) / "result.json").is_file()
-    assert len(kept) < 7
+    assert len(kept) < 9
     specs = load_manifest(str(manifest))
     rerun = run_batch(specs, out, workers=2, mode="quiet")
     assert sorted(rerun.skipped) == kept
