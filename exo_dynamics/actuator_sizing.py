@@ -270,15 +270,23 @@ def joint_stats(t: ArrayLike, tau: ArrayLike, qd: ArrayLike) -> JointStats:
     pos_w, neg_w = _clipped_work(t, p)
     abs_tau, abs_qd = np.abs(tau), np.abs(qd)
     rms = np.sqrt(_trapz(tau**2, t) / span) if span > 0 else float(abs_tau[0])
+    return _stats(float(abs_tau.max()), float(rms), float(abs_qd.max()), float(np.abs(p).max()),
+                  float(p.max()), float(p.min()), pos_w, neg_w, span, abs_tau, abs_qd)
+
+
+def _stats(peak_tau: float, rms: float, peak_qd: float, peak_p: float, p_max: float,
+           p_min: float, pos_w: float, neg_w: float, span: float, abs_tau: Arr, abs_qd: Arr
+           ) -> JointStats:
+    """A JointStats from its extremes and sums; percentiles of ``abs_tau`` and ``abs_qd``."""
     (p95_tau, p99_tau), (p95_qd, p99_qd) = (np.percentile(x, (95, 99)).tolist()
                                             for x in (abs_tau, abs_qd))
     return JointStats(
-        peak_torque=float(abs_tau.max()),
-        rms_torque=float(rms),
-        peak_speed=float(abs_qd.max()),
-        peak_power=float(np.abs(p).max()),
-        peak_positive_power=float(max(p.max(), 0.0)),
-        peak_negative_power=float(min(p.min(), 0.0)),
+        peak_torque=peak_tau,
+        rms_torque=rms,
+        peak_speed=peak_qd,
+        peak_power=peak_p,
+        peak_positive_power=max(p_max, 0.0),
+        peak_negative_power=min(p_min, 0.0),
         mean_positive_power=pos_w / span if span > 0 else 0.0,
         mean_negative_power=neg_w / span if span > 0 else 0.0,
         positive_work=pos_w,
@@ -319,25 +327,9 @@ def prefix_stats(t: ArrayLike, tau: ArrayLike, qd: ArrayLike, ks: Sequence[int]
         span = float(t[m - 1] - t[0])
         pos_w, neg_w = float(sums["pos"][m - 1]), float(sums["neg"][m - 1])
         rms = np.sqrt(float(sums["sq"][m - 1]) / span) if span > 0 else float(abs_tau[0])
-        (p95_tau, p99_tau), (p95_qd, p99_qd) = (np.percentile(x[:m], (95, 99)).tolist()
-                                                for x in (abs_tau, abs_qd))
-        out.append(JointStats(
-            peak_torque=float(run["tau"][m - 1]),
-            rms_torque=float(rms),
-            peak_speed=float(run["qd"][m - 1]),
-            peak_power=float(run["p"][m - 1]),
-            peak_positive_power=float(max(run["p_max"][m - 1], 0.0)),
-            peak_negative_power=float(min(run["p_min"][m - 1], 0.0)),
-            mean_positive_power=pos_w / span if span > 0 else 0.0,
-            mean_negative_power=neg_w / span if span > 0 else 0.0,
-            positive_work=pos_w,
-            negative_work=neg_w,
-            p95_torque=p95_tau,
-            p99_torque=p99_tau,
-            p95_speed=p95_qd,
-            p99_speed=p99_qd,
-            duration=span,
-        ))
+        top = {n: float(x[m - 1]) for n, x in run.items()}
+        out.append(_stats(top["tau"], float(rms), top["qd"], top["p"], top["p_max"],
+                          top["p_min"], pos_w, neg_w, span, abs_tau[:m], abs_qd[:m]))
     return out
 
 
