@@ -79,7 +79,7 @@ class ActuatorSizingNode(ExoNode):
         if not 0 <= nice <= 19:
             raise ValueError(f"worker_nice must be 0-19, got {nice}")
         self.settings = load_actuators(Path(path))
-        self.summary: dict[str, Any] | None = None
+        self.last_result: dict[str, Any] | None = None
         self.published = 0
         self.errors = 0
         self._batch: list[tuple[float, Any, Any, Any, float, float]] = []
@@ -171,7 +171,7 @@ class ActuatorSizingNode(ExoNode):
         msg.header.stamp = _time(end) if end is not None else self._last_frame[1]
         self.pub.publish(msg)
         self.published += 1
-        self.summary = summary or {
+        self.last_result = summary or {
             "cycles": msg.cycles,
             "fits": sum(bool(m) for m in msg.motor),
             "joints": len(msg.joint),
@@ -197,7 +197,7 @@ class ActuatorSizingNode(ExoNode):
         super().destroy_node()
 
     def health(self) -> tuple[int, str, list[tuple[str, str]]]:
-        s = self.summary
+        s = self.last_result
         worker = [("worker", "process" if self._proc is not None else "inline")]
         if self._proc is not None:
             backlog = self.sent - self.acked

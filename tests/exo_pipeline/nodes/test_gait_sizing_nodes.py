@@ -82,7 +82,7 @@ def test_sizing_node_worker_and_shutdown(ex, demo_config, rclpy_context, worker)
     while node.published == 0 and time.monotonic() < end:
         executor.spin_once(timeout_sec=0.05)
     assert node.published == 1
-    assert node.summary["cycles"] == 1
+    assert node.last_result["cycles"] == 1
     assert node.health()[0] in (0, 1)
 
 
