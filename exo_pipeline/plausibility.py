@@ -74,3 +74,18 @@ def angle_warnings(q: np.ndarray, names: Sequence[str] = COORDINATES) -> list[st
                 f"{col.max():.0f}): degrees given as radians, a sensor mounting or sign wrong?"
             )
     return out
+
+
+_RANGE_IDX = np.array([COORDINATES.index(j) for j in RANGES_DEG])
+_RANGE_LO = np.deg2rad([lo for lo, _ in RANGES_DEG.values()])
+_RANGE_HI = np.deg2rad([hi for _, hi in RANGES_DEG.values()])
+_RANGE_NAMES = tuple(RANGES_DEG)
+
+
+def outside_anatomy(q: np.ndarray) -> list[str]:
+    """The coordinates of one frame (``COORDINATES`` order, rad) outside ``RANGES_DEG``
+    (live: a per-frame count in ``/diagnostics``; offline :func:`angle_warnings` sums them).
+    """
+    v = np.asarray(q, float)[_RANGE_IDX]
+    bad = (v < _RANGE_LO) | (v > _RANGE_HI)
+    return [_RANGE_NAMES[i] for i in np.flatnonzero(bad)] if bad.any() else []

@@ -37,6 +37,7 @@ from exo_msgs_py.cdr import NamedArraysCdr
 from exo_pipeline.nodes.base import ExoNode, copy_stamp, stamp_seconds
 from exo_pipeline.nodes.diagnostics import OK, WARN
 from exo_pipeline.offline import TORQUE_NAMES, _upstream_estimate
+from exo_pipeline.plausibility import RANGES_DEG, outside_anatomy
 from exo_pipeline.steps import (
     StampGuard,
     TorqueGate,
@@ -249,6 +250,9 @@ class InverseDynamicsNode(ExoNode):
             start = time.perf_counter()
             out = self.step(est)
             self.step_seconds = time.perf_counter() - start
+            for name in outside_anatomy(est.q):  # counted, as offline's angle warnings
+                self.stats.notes[f"estimate: {name} outside {RANGES_DEG[name]} deg "
+                                 "(degrees given as radians, a mounting or sign wrong?)"] += 1
             if self.gate is not None and not self.gate(est):
                 # published as NaN (unknown), as offline: settling filter or bridged angles
                 out = replace(out, tau=np.full(len(COORDINATES), np.nan))
@@ -325,7 +329,8 @@ class InverseDynamicsNode(ExoNode):
     def health(self) -> tuple[int, str, list[tuple[str, str]]]:
         missing = dict(self.torque_step.missing_plate)
         unplaced = dict(self.torque_step.dynamics.unplaced)
-        level = WARN if missing or self.forced or unplaced else OK
+        anatomy = {k: n for k, n in self.stats.notes.items() if k.startswith("estimate: ")}
+        level = WARN if missing or self.forced or unplaced or anatomy else OK
         values = [
             ("torques published", str(self.published)),
             ("estimates waiting for plates", str(len(self.pending))),
@@ -351,7 +356,12 @@ class InverseDynamicsNode(ExoNode):
                 ("predicted double support (s)", f"{es.support.t_ds:.3f}"),
             ]
         values += [(f"plate {n} buffered samples", str(len(b.t))) for n, b in self.plates.items()]
-        msg = "ok" if level == OK else f"frames without plate load: {missing or 0}"
+        msg = "ok" if level == OK else "; ".join(
+            [f"frames without plate load: {missing}"] * bool(missing)
+            + [f"{sum(anatomy.values())} estimates outside anatomical ranges"] * bool(anatomy)
+            + [f"{self.forced} estimates forced past max_pending"] * bool(self.forced)
+            + [f"{sum(unplaced.values())} plate loads no foot could take"] * bool(unplaced)
+        )
         return level, msg, values
 
     def destroy_node(self) -> None:

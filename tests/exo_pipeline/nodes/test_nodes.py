@@ -424,3 +424,22 @@ def test_joint_state_segments_live_as_offline(rig, demo_config, live):
     notes = {kv.key: kv.value for kv in diag.status[0].values if kv.key.startswith("note")}
     assert notes["note: filter segments restarted: stamp gap"] == "1"
     assert notes["note: filter segments restarted: clock jumped back"] == "1"
+
+
+def test_estimates_outside_anatomy_are_counted_live(rig, demo_config):
+    """Live as offline's angle warnings: a hip at 172 deg (degrees given as radians, a
+    mounting or a sign wrong) is counted per frame and turns the node's health to WARN.
+    """
+    cfg = dict(demo_config)
+    cfg.pop("forceplates")
+    node = rig.add(InverseDynamicsNode(cfg, context=rig.ctx))
+    for k in range(5):
+        m = _estimate(1.0 + 0.01 * k)
+        if k >= 2:
+            m.position[list(COORDINATES).index("hip_r")] = 3.0
+        node.on_estimate(m)
+    key = next(k for k in node.stats.notes if k.startswith("estimate: hip_r outside"))
+    assert node.stats.notes[key] == 3
+    level, message, values = node.health()
+    assert level == 1
+    assert "3 estimates outside anatomical ranges" in message
