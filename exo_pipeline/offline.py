@@ -299,6 +299,8 @@ def process_trial(trial: Trial, cfg: PipelineConfig, show_progress: bool = False
     if ests:
         q = np.array([e.q for e in ests])
         notes += [f"warning: {w}" for w in plausibility.angle_warnings(q)]
+        qd = np.array([e.qd for e in ests])
+        notes += [f"warning: {w}" for w in plausibility.rate_warnings(qd)]
     biped = cfg.biped()
     step = TorqueStep(biped, InverseDynamics(biped, cfg.plates), trial.plates)
     gate = (TorqueGate(cfg.filter, settling=cfg.filter.method == "kalman")

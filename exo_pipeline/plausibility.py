@@ -26,6 +26,9 @@ RANGES_DEG = {
     "ankle_r": (-70.0, 60.0), "ankle_l": (-70.0, 60.0),
 }
 """Anatomical ranges of motion (flexion / dorsiflexion positive) with about 10 deg margin."""
+MAX_RATE = 30.0
+"""rad/s: no hip, knee or ankle moves faster (a kick's knee extension peaks near 20-25 rad/s,
+walking below 8); a faster estimate is a unit (deg/s as rad/s) or stamp error."""
 
 
 def plate_warnings(plates: Mapping[str, object], mass: float) -> list[str]:
@@ -61,6 +64,18 @@ def plate_warnings(plates: Mapping[str, object], mass: float) -> list[str]:
     return out
 
 
+def rate_warnings(qd: np.ndarray, names: Sequence[str] = COORDINATES) -> list[str]:
+    """Warnings for estimated joint rates (T, 9) above ``MAX_RATE``."""
+    out = []
+    for j in RANGES_DEG:
+        col = np.abs(qd[:, list(names).index(j)])
+        bad = int(np.sum(col[np.isfinite(col)] > MAX_RATE))
+        if bad:
+            out.append(f"{j}: {bad} frames faster than {MAX_RATE:g} rad/s (up to "
+                       f"{np.nanmax(col):.0f}): units (deg/s as rad/s) or stamps wrong?")
+    return out
+
+
 def angle_warnings(q: np.ndarray, names: Sequence[str] = COORDINATES) -> list[str]:
     """Warnings for estimated coordinates (T, 9) outside the anatomical ranges."""
     out = []
@@ -82,10 +97,15 @@ _RANGE_HI = np.deg2rad([hi for _, hi in RANGES_DEG.values()])
 _RANGE_NAMES = tuple(RANGES_DEG)
 
 
-def outside_anatomy(q: np.ndarray) -> list[str]:
-    """The coordinates of one frame (``COORDINATES`` order, rad) outside ``RANGES_DEG``
-    (live: a per-frame count in ``/diagnostics``; offline :func:`angle_warnings` sums them).
+def outside_anatomy(q: np.ndarray, qd: np.ndarray) -> list[str]:
+    """What of one frame (``COORDINATES`` order, rad, rad/s) is outside ``RANGES_DEG`` or
+    faster than ``MAX_RATE`` (live: per-frame counts in ``/diagnostics``; offline
+    :func:`angle_warnings` and :func:`rate_warnings` sum them).
     """
     v = np.asarray(q, float)[_RANGE_IDX]
-    bad = (v < _RANGE_LO) | (v > _RANGE_HI)
-    return [_RANGE_NAMES[i] for i in np.flatnonzero(bad)] if bad.any() else []
+    r = np.abs(np.asarray(qd, float)[_RANGE_IDX])
+    out = [f"{_RANGE_NAMES[i]} outside {RANGES_DEG[_RANGE_NAMES[i]]} deg"
+           for i in np.flatnonzero((v < _RANGE_LO) | (v > _RANGE_HI))]
+    out += [f"{_RANGE_NAMES[i]} faster than {MAX_RATE:g} rad/s"
+            for i in np.flatnonzero(r > MAX_RATE)]
+    return out

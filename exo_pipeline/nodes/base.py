@@ -210,8 +210,11 @@ class ExoNode(Node):
         return lines
 
     def summary(self) -> str:
-        """The node's input table (received, used, rejected by reason), for shutdown."""
-        return "\n".join([f"{self.get_name()}:", *self.stats.table()])
+        """The node's input table (received, used, rejected by reason) and its notes
+        (segment restarts, values dropped, plausibility counts), for shutdown.
+        """
+        notes = [f"  note: {k} ({n}x)" for k, n in self.stats.notes.items()]
+        return "\n".join([f"{self.get_name()}:", *self.stats.table(), *notes])
 
     def publish_diagnostics(self) -> DiagnosticArray:
         """Publish (and return) this node's inputs and health statuses; warn on the console

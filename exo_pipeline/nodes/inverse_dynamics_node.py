@@ -37,7 +37,7 @@ from exo_msgs_py.cdr import NamedArraysCdr
 from exo_pipeline.nodes.base import ExoNode, copy_stamp, stamp_seconds
 from exo_pipeline.nodes.diagnostics import OK, WARN
 from exo_pipeline.offline import TORQUE_NAMES, _upstream_estimate
-from exo_pipeline.plausibility import RANGES_DEG, outside_anatomy
+from exo_pipeline.plausibility import outside_anatomy
 from exo_pipeline.steps import (
     StampGuard,
     TorqueGate,
@@ -250,9 +250,8 @@ class InverseDynamicsNode(ExoNode):
             start = time.perf_counter()
             out = self.step(est)
             self.step_seconds = time.perf_counter() - start
-            for name in outside_anatomy(est.q):  # counted, as offline's angle warnings
-                self.stats.notes[f"estimate: {name} outside {RANGES_DEG[name]} deg "
-                                 "(degrees given as radians, a mounting or sign wrong?)"] += 1
+            for what in outside_anatomy(est.q, est.qd):  # counted, as offline's warnings
+                self.stats.notes[f"estimate: {what} (units, a mounting or a sign wrong?)"] += 1
             if self.gate is not None and not self.gate(est):
                 # published as NaN (unknown), as offline: settling filter or bridged angles
                 out = replace(out, tau=np.full(len(COORDINATES), np.nan))
@@ -358,7 +357,8 @@ class InverseDynamicsNode(ExoNode):
         values += [(f"plate {n} buffered samples", str(len(b.t))) for n, b in self.plates.items()]
         msg = "ok" if level == OK else "; ".join(
             [f"frames without plate load: {missing}"] * bool(missing)
-            + [f"{sum(anatomy.values())} estimates outside anatomical ranges"] * bool(anatomy)
+            + [f"{sum(anatomy.values())} estimates outside anatomical ranges or rates"]
+            * bool(anatomy)
             + [f"{self.forced} estimates forced past max_pending"] * bool(self.forced)
             + [f"{sum(unplaced.values())} plate loads no foot could take"] * bool(unplaced)
         )

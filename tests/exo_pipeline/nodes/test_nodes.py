@@ -437,9 +437,13 @@ def test_estimates_outside_anatomy_are_counted_live(rig, demo_config):
         m = _estimate(1.0 + 0.01 * k)
         if k >= 2:
             m.position[list(COORDINATES).index("hip_r")] = 3.0
+        if k == 4:
+            m.velocity[list(COORDINATES).index("knee_l")] = 40.0  # rad/s: deg/s as rad/s
         node.on_estimate(m)
     key = next(k for k in node.stats.notes if k.startswith("estimate: hip_r outside"))
     assert node.stats.notes[key] == 3
-    level, message, values = node.health()
+    fast = next(k for k in node.stats.notes if k.startswith("estimate: knee_l faster"))
+    assert node.stats.notes[fast] == 1
+    level, message, _ = node.health()
     assert level == 1
-    assert "3 estimates outside anatomical ranges" in message
+    assert "4 estimates outside anatomical ranges or rates" in message
