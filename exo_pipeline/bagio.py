@@ -141,6 +141,13 @@ def read_topics(path: str | Path, topics: Sequence[str] | None = None) -> list[R
                 times.append(log_ns)
     except (AnyReaderError, ReaderError, FileNotFoundError) as exc:
         raise BagError(f"cannot read bag {path}: {exc}") from exc
+    except BagError:
+        raise
+    except Exception as exc:  # the reader on corrupt bytes (only its code runs in here)
+        raise BagError(
+            f"cannot read bag {path}: corrupt data ({type(exc).__name__}: {exc}); "
+            f"`exo bag recover {path}` may salvage the complete chunks"
+        ) from exc
     return [
         RawTopic(path, topic, msgtype, np.array(times, np.int64),
                  Records(np.frombuffer(buf, np.uint8), np.array(lengths, np.int64)), store)

@@ -466,7 +466,7 @@ class TorqueGate:
             self.unsettled += 1
             ok = False
         v = est.var_q
-        over = np.isfinite(v) & (v > self._bound)
+        over = ~np.isfinite(v) | (v > self._bound)  # not measured yet, or bridged too long
         if over.any():
             for i in np.flatnonzero(over):
                 self.bridged[COORDINATES[i]] += 1
@@ -502,9 +502,9 @@ class TorqueGate:
         if self.bridged:
             which = ", ".join(f"{c} {n}" for c, n in self.bridged.items())
             lines.append(
-                f"warning: frames without torques (NaN): a coordinate missing too long to "
-                f"bridge (position std above {BRIDGE_STD_DEG:g} deg; frames per coordinate: "
-                f"{which})"
+                f"warning: frames without torques (NaN): a coordinate not measured yet or "
+                f"missing too long to bridge (position std above {BRIDGE_STD_DEG:g} deg; "
+                f"frames per coordinate: {which})"
             )
         return lines
 
