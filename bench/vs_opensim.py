@@ -7,7 +7,7 @@ Usage::
     .venv/bin/python bench/vs_opensim.py --stages BAG [--config CFG]   # per-stage times
     .venv/bin/python bench/vs_opensim.py --synth-minutes 10             # exo synth, then stages
 
-The trial is OpenSim's example walk (``../shared/validation/opensim_subject01_walk``: IK at
+The trial is OpenSim's example walk (``validation/opensim_subject01_walk``: IK at
 60 Hz, two force plates at 600 Hz) tiled ``--tiles`` times in time. OpenSim gets the tiled
 ``.mot`` files with the example's set-up (6 Hz low-pass on the coordinates); ``exo process``
 gets the same coordinates (mapped onto the planar model, :mod:`exo_pipeline.opensim`) and
@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-DATA = ROOT.parent / "shared" / "validation" / "opensim_subject01_walk"
+DATA = ROOT / "validation" / "opensim_subject01_walk"  # shipped (CC BY 3.0, see SOURCE.md)
 EXO = str(Path(sys.executable).with_name("exo"))
 
 
