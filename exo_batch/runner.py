@@ -206,20 +206,11 @@ def _run_locked(specs: Sequence[TrialSpec], out: Path, workers: int | None,
     finally:
         progress.close()
         done = [(s, results[s.id]) for s in specs if s.id in results]
-        failed = [rec for s in specs if (rec := _failure(out, s.id, report)) is not None]
+        failed = [{"id": s.id, "bag": s.bag, "config": s.config, "reason": report.failed[s.id]}
+                  for s in specs if s.id in report.failed]
         report.written = table.write_tables(out, done, failed)
         report.seconds = time.perf_counter() - start
     return report
-
-
-def _failure(out: Path, tid: str, report: BatchReport) -> dict[str, Any] | None:
-    if tid not in report.failed:
-        return None
-    import json
-
-    from exo_batch.trial_job import failure_path
-
-    return json.loads(failure_path(out, tid).read_text(encoding="utf-8"))
 
 
 def _threads(client: Any) -> int:

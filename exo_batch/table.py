@@ -67,15 +67,21 @@ def _tmp(path: Path) -> Path:
     return path.with_name(f".tmp-{path.name}-{uuid.uuid4().hex}")
 
 
+def _columns(rows: Sequence[dict[str, Any]], first: Sequence[str] = ()) -> list[str]:
+    """``first``, then every other key of ``rows`` in first-seen order."""
+    cols: dict[str, None] = dict.fromkeys(first)
+    for r in rows:
+        cols |= dict.fromkeys(r)
+    return list(cols)
+
+
 def write_csv(path: Path, rows: Sequence[dict[str, Any]],
               columns: Sequence[str] = ()) -> Path:
     """Rows to CSV (``columns``, then others in first-seen order), atomically."""
-    cols: dict[str, None] = dict.fromkeys(columns)
-    for r in rows:
-        cols |= dict.fromkeys(r)
+    cols = _columns(rows, columns)
     tmp = _tmp(path)
     with tmp.open("w", newline="", encoding="utf-8") as f:
-        w = csv.DictWriter(f, fieldnames=list(cols))
+        w = csv.DictWriter(f, fieldnames=cols)
         w.writeheader()
         w.writerows(rows)
     tmp.replace(path)
@@ -87,9 +93,7 @@ def write_parquet(path: Path, rows: Sequence[dict[str, Any]]) -> Path:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    cols: dict[str, None] = {}
-    for r in rows:
-        cols |= dict.fromkeys(r)
+    cols = _columns(rows)
     table = pa.Table.from_pylist([{c: r.get(c) for c in cols} for r in rows])
     tmp = _tmp(path)
     pq.write_table(table, tmp)

@@ -119,35 +119,25 @@ def read_topics(path: str | Path, topics: Sequence[str] | None = None) -> list[R
     """
     path = _checked(path)
     bufs: dict[tuple[str, str], tuple[bytearray, list[int], list[int]]] = {}
-    try:
-        with AnyReader([path], default_typestore=get_typestore()) as reader:
-            conns = [c for c in reader.connections if topics is None or c.topic in topics]
-            store = reader.typestore
-            fast = _mcap_topics(path, conns, topics)
-            if fast is not None:
-                return [
-                    RawTopic(path, topic, msgtype, log_ns,
-                             Records(np.frombuffer(data, np.uint8), np.array(lengths, np.int64)),
-                             store)
-                    for (topic, msgtype), (log_ns, lengths, data) in fast.items()
-                ]
-            key = {c.id: (c.topic, c.msgtype) for c in conns}
-            for k in key.values():
-                bufs.setdefault(k, (bytearray(), [], []))
-            for conn, log_ns, raw in reader.messages(connections=conns):
-                buf, lengths, times = bufs[key[conn.id]]
-                buf += raw
-                lengths.append(len(raw))
-                times.append(log_ns)
-    except (AnyReaderError, ReaderError, FileNotFoundError) as exc:
-        raise BagError(f"cannot read bag {path}: {exc}") from exc
-    except BagError:
-        raise
-    except Exception as exc:  # the reader on corrupt bytes (only its code runs in here)
-        raise BagError(
-            f"cannot read bag {path}: corrupt data ({type(exc).__name__}: {exc}); "
-            f"`exo bag recover {path}` may salvage the complete chunks"
-        ) from exc
+    with _reading(path), AnyReader([path], default_typestore=get_typestore()) as reader:
+        conns = [c for c in reader.connections if topics is None or c.topic in topics]
+        store = reader.typestore
+        fast = _mcap_topics(path, conns, topics)
+        if fast is not None:
+            return [
+                RawTopic(path, topic, msgtype, log_ns,
+                         Records(np.frombuffer(data, np.uint8), np.array(lengths, np.int64)),
+                         store)
+                for (topic, msgtype), (log_ns, lengths, data) in fast.items()
+            ]
+        key = {c.id: (c.topic, c.msgtype) for c in conns}
+        for k in key.values():
+            bufs.setdefault(k, (bytearray(), [], []))
+        for conn, log_ns, raw in reader.messages(connections=conns):
+            buf, lengths, times = bufs[key[conn.id]]
+            buf += raw
+            lengths.append(len(raw))
+            times.append(log_ns)
     return [
         RawTopic(path, topic, msgtype, np.array(times, np.int64),
                  Records(np.frombuffer(buf, np.uint8), np.array(lengths, np.int64)), store)
@@ -179,14 +169,24 @@ def _connections_messages(
     path: str | Path, topics: Sequence[str] | None
 ) -> Iterator[tuple[Any, int, bytes, AnyReader]]:
     path = _checked(path)
+    with _reading(path), AnyReader([path], default_typestore=get_typestore()) as reader:
+        conns = [c for c in reader.connections if topics is None or c.topic in topics]
+        for conn, log_ns, raw in reader.messages(connections=conns):
+            yield conn, log_ns, raw, reader
+
+
+@contextmanager
+def _reading(path: Path) -> Iterator[None]:
+    """Errors of the bag reader as one-line ``BagError`` s (only the reader's code runs in
+    here: a corrupt file can make it raise anything).
+    """
     try:
-        with AnyReader([path], default_typestore=get_typestore()) as reader:
-            conns = [c for c in reader.connections if topics is None or c.topic in topics]
-            for conn, log_ns, raw in reader.messages(connections=conns):
-                yield conn, log_ns, raw, reader
+        yield
+    except BagError:
+        raise
     except (AnyReaderError, ReaderError, FileNotFoundError) as exc:
         raise BagError(f"cannot read bag {path}: {exc}") from exc
-    except Exception as exc:  # the reader on corrupt bytes (only its code runs in here)
+    except Exception as exc:
         raise BagError(
             f"cannot read bag {path}: corrupt data ({type(exc).__name__}: {exc}); "
             f"`exo bag recover {path}` may salvage the complete chunks"
@@ -209,14 +209,8 @@ def _checked(path: str | Path) -> Path:
 def bag_topics(path: str | Path) -> dict[str, tuple[str, int]]:
     """Topic -> (type, message count) of a bag."""
     path = _checked(path)
-    try:
-        with AnyReader([path], default_typestore=get_typestore()) as reader:
-            return {c.topic: (c.msgtype, c.msgcount) for c in reader.connections}
-    except (AnyReaderError, ReaderError, FileNotFoundError) as exc:
-        raise BagError(f"cannot read bag {path}: {exc}") from exc
-    except Exception as exc:  # the reader on corrupt bytes
-        raise BagError(f"cannot read bag {path}: corrupt data ({type(exc).__name__}: {exc})"
-                       ) from exc
+    with _reading(path), AnyReader([path], default_typestore=get_typestore()) as reader:
+        return {c.topic: (c.msgtype, c.msgcount) for c in reader.connections}
 
 
 class BagWriter:
