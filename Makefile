@@ -20,7 +20,7 @@ test: $(STAMP)
 # Everyday tier: the numerical core, bag I/O, config and the offline pipeline; not the live
 # node suite, the real-data validation, the fuzz runs or the Dask cluster tests.
 test-fast: $(STAMP)
-	$(PY) -m pytest -q -m "not slow" --ignore=tests/validation --ignore=tests/exo_pipeline/nodes \
+	$(PY) -m pytest -q -m "not slow" --ignore=tests/validation --ignore=tests/exo_ros \
 		--ignore=tests/fuzz
 	$(VENV)/bin/ruff check .
 

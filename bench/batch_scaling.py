@@ -29,9 +29,9 @@ sys.path.insert(0, str(ROOT))
 from exo_batch.manifest import TrialSpec  # noqa: E402
 from exo_batch.runner import run_batch  # noqa: E402
 from exo_batch.trial_job import read_result  # noqa: E402
-from exo_pipeline.config import load_config  # noqa: E402
+from exo_io.config import load_config  # noqa: E402
 from exo_pipeline.offline import process_bag  # noqa: E402
-from exo_pipeline.synth_bag import SynthSettings, plate_config, write_synthetic  # noqa: E402
+from exo_sim.walk_bag import SynthSettings, plate_config, write_synthetic  # noqa: E402
 
 
 def make_data(data: Path, distinct: int, duration: float) -> tuple[list[Path], Path]:

@@ -59,14 +59,14 @@ from rclpy.context import Context  # noqa: E402
 from rclpy.experimental import EventsExecutor  # noqa: E402
 from sensor_msgs.msg import Imu, JointState  # noqa: E402
 
-from exo_dynamics.gait_reference import normal_gait  # noqa: E402
 from exo_msgs_py import topics  # noqa: E402
 from exo_msgs_py.typestore import get_typestore  # noqa: E402
-from exo_pipeline.nodes.base import output_qos, sensor_qos  # noqa: E402
-from exo_pipeline.nodes.gc_pauses import PROCESS as BENCH_GC  # noqa: E402
-from exo_pipeline.nodes.gc_pauses import freeze_startup  # noqa: E402
-from exo_pipeline.nodes.play import read_raw  # noqa: E402
-from exo_pipeline.synth_bag import SynthSettings, write_synthetic  # noqa: E402
+from exo_ros.base import output_qos, sensor_qos  # noqa: E402
+from exo_ros.gc_pauses import PROCESS as BENCH_GC  # noqa: E402
+from exo_ros.gc_pauses import freeze_startup  # noqa: E402
+from exo_ros.play import read_raw  # noqa: E402
+from exo_sim.gait_reference import normal_gait  # noqa: E402
+from exo_sim.walk_bag import SynthSettings, write_synthetic  # noqa: E402
 
 IMUS = ("pelvis", "thigh_r", "shank_r", "thigh_l")
 # the input topics in publication order within a tick (the keys of ``templates``)
@@ -399,7 +399,7 @@ def start_suite(
     cmd = [
         sys.executable,
         "-m",
-        "exo_pipeline.cli",
+        "exo_cli.main",
         "run",
         "--config",
         str(path),

@@ -14,10 +14,10 @@ import tempfile
 import time
 from pathlib import Path
 
-from exo_pipeline.cli import DEMO_BAG, DEMO_CONFIG
-from exo_pipeline.config import load_config
+from exo_cli.main import DEMO_BAG, DEMO_CONFIG
+from exo_io.config import load_config
 from exo_pipeline.offline import process_bag
-from exo_pipeline.synth_bag import SynthSettings, write_synthetic
+from exo_sim.walk_bag import SynthSettings, write_synthetic
 
 
 def _size_mb(path: Path) -> float:

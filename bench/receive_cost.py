@@ -40,7 +40,7 @@ def child(seconds: float, shm: bool, poll: float) -> None:
     from rclpy.task import Future
     from sensor_msgs.msg import Imu
 
-    from exo_pipeline.nodes.base import sensor_qos
+    from exo_ros.base import sensor_qos
 
     ctx = Context()
     rclpy.init(context=ctx)
@@ -54,8 +54,8 @@ def child(seconds: float, shm: bool, poll: float) -> None:
         seen["cpu1"] = time.process_time()
 
     if poll > 0:
-        from exo_pipeline.nodes.polled import PolledTopic
         from exo_pipeline.steps import InputStats
+        from exo_ros.polled import PolledTopic
 
         polled = [
             PolledTopic(node, Imu, f"/receive_cost/imu{i}", sensor_qos(1000), InputStats())
@@ -105,7 +105,7 @@ def main() -> int:
     from rclpy.context import Context
     from sensor_msgs.msg import Imu
 
-    from exo_pipeline.nodes.base import sensor_qos
+    from exo_ros.base import sensor_qos
 
     raw = templates()["/imu/pelvis"][0]
     cmd = [sys.executable, __file__, "--child", "--seconds", str(args.seconds + 8)]

@@ -1,5 +1,5 @@
 """Kill ``exo record`` with SIGKILL mid-recording and count what ``exo bag recover`` gets back
-(a script, not a test; ``tests/exo_pipeline/nodes/test_record_kill.py`` runs one trial).
+(a script, not a test; ``tests/exo_ros/test_record_kill.py`` runs one trial).
 
 Each trial starts ``exo record /exo_test/seq --out BAG`` in a child process (DDS on loopback,
 the ROS domain of this process), publishes from this process a ``sensor_msgs/JointState`` at
@@ -50,7 +50,7 @@ class Trial:
 
 
 def _cmd(*args: str) -> list[str]:
-    return [sys.executable, "-m", "exo_pipeline.cli", *args]
+    return [sys.executable, "-m", "exo_cli.main", *args]
 
 
 def _env() -> dict[str, str]:
@@ -72,8 +72,8 @@ def kill_trial(
     import rclpy
     from sensor_msgs.msg import JointState
 
-    from exo_pipeline.bagio import read_bag
-    from exo_pipeline.nodes.base import output_qos
+    from exo_io.bagio import read_bag
+    from exo_ros.base import output_qos
 
     bag = workdir / "rec"
     log = (workdir / "record.log").open("wb")

@@ -1,7 +1,7 @@
 """RMSE table of the IMU, accelerometer-only and marker estimators on synthetic 5 km/h walks.
 
 Writes synthetic bags (65 kg, 1.78 m, treadmill, two plates at 1000 Hz, realistic sensor
-noise: see exo_sensors/imu_sim.py and exo_pipeline/sensor_inputs.SynthSensors), runs
+noise: see exo_sim/imu.py and exo_pipeline/sensor_inputs.SynthSensors), runs
 ``exo process``'s path with each input kind and estimator, and compares with the truth
 topics after a 1 s warm-up. Usage: ``python bench/sensor_accuracy.py [--duration S]``.
 """
@@ -15,11 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
+from exo_io.config import load_config, parse_config
 from exo_msgs_py import topics
-from exo_pipeline.config import load_config, parse_config
 from exo_pipeline.offline import process_bag
 from exo_pipeline.sensor_inputs import SynthSensors, truth_errors
-from exo_pipeline.synth_bag import SynthSettings, synth_config, write_synthetic
+from exo_sim.walk_bag import SynthSettings, synth_config, write_synthetic
 
 ROOT = Path(__file__).resolve().parents[1]
 JOINT_COLS = {"hip": (3, 6), "knee": (4, 7), "ankle": (5, 8)}

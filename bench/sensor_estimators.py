@@ -12,18 +12,18 @@ import time
 import numpy as np
 
 from exo_dynamics.anthropometry import make_subject
-from exo_dynamics.gait_reference import normal_gait
 from exo_dynamics.model import build_biped
-from exo_dynamics.synthetic import treadmill_kinematics
 from exo_msgs_py import topics
 from exo_pipeline.steps import new_estimator
 from exo_sensors.accel_only import AccelOnlyEKF
 from exo_sensors.chain_ekf import ChainEKF, ChainSettings
 from exo_sensors.complementary import ComplementaryFilter
 from exo_sensors.imu_model import ImuReading, default_mounts
-from exo_sensors.imu_sim import simulate_imus
 from exo_sensors.joint_filter import FilterSettings
 from exo_sensors.markers import MarkerMap, MarkerModel, helen_hayes_layout, reconstruct
+from exo_sim.gait_reference import normal_gait
+from exo_sim.imu import simulate_imus
+from exo_sim.walk import treadmill_kinematics
 
 
 def _time(step, items) -> float:  # noqa: ANN001 - bench helper

@@ -51,7 +51,7 @@ from live_bench import IMUS, stamped, templates  # noqa: E402
 from rclpy.context import Context  # noqa: E402
 
 from exo_msgs_py import topics  # noqa: E402
-from exo_pipeline.nodes.suite import build_nodes  # noqa: E402
+from exo_ros.suite import build_nodes  # noqa: E402
 
 T0_NS = 1_700_000_000_000_000_000
 

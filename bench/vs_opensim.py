@@ -66,9 +66,9 @@ def _write_mot(path: Path, header: list[str], labels: str, data: np.ndarray) -> 
 
 def build_trial(folder: Path, tiles: int, out: Path) -> dict[str, Any]:
     """Tiled OpenSim files, the contract bag and its config in ``out``."""
+    from exo_io.bagio import open_writer, set_floats, stamp_fields
     from exo_msgs_py import topics
     from exo_pipeline import opensim as osm
-    from exo_pipeline.bagio import open_writer, set_floats, stamp_fields
 
     out.mkdir(parents=True, exist_ok=True)
     ik_h, ik_l, ik = _mot_rows(folder / "subject01_walk_IK.mot")
@@ -186,12 +186,12 @@ def versus(args: argparse.Namespace) -> None:
 
 def stages(bag: Path, config: Path) -> None:
     """Per-stage seconds of one in-process run, and a whole ``exo process`` run's peak RSS."""
+    from exo_io.bagio import open_writer
+    from exo_io.config import load_config
     from exo_pipeline import wearable_torques
-    from exo_pipeline.bagio import open_writer
-    from exo_pipeline.config import load_config
     from exo_pipeline.gait_outputs import gait_outputs, write_gait
     from exo_pipeline.offline import load_trial, process_trial, write_outputs
-    from exo_pipeline.sizing_report import write_result_sizing
+    from exo_sizing.report import write_result_sizing
 
     cfg = load_config(config)
     marks = [("start", time.perf_counter())]

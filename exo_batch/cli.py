@@ -6,7 +6,7 @@ import argparse
 import sys
 from typing import Any
 
-from exo_pipeline import cli_args
+from exo_cli import args as cli_args
 
 EPILOG = """\
 MANIFEST is a .yaml or .csv file listing the trials, or a folder or glob of bag folders

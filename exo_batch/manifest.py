@@ -90,7 +90,7 @@ def _subject(value: object, where: str) -> dict[str, Any]:
 
 
 def _from_yaml(path: Path, config: str | None) -> list[TrialSpec]:
-    from exo_pipeline.config import ConfigError, read_yaml_mapping
+    from exo_io.config import ConfigError, read_yaml_mapping
 
     try:
         raw = read_yaml_mapping(path) or {}

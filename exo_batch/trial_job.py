@@ -104,11 +104,11 @@ def _one_line(exc: BaseException) -> str:
 def _process(spec: TrialSpec, out: Path, fp: str, write_bag: bool, start: float
              ) -> dict[str, Any]:
     from exo_batch.metrics import leg_curves, leg_rows
-    from exo_dynamics.actuator_sizing import SizingError, load_actuators
-    from exo_pipeline.bagio import BagError
-    from exo_pipeline.config import load_config
+    from exo_io.bagio import BagError
+    from exo_io.config import load_config
     from exo_pipeline.offline import process_bag, summary
-    from exo_pipeline.sizing_report import DEFAULT_ACTUATORS, sizing_from_result
+    from exo_sizing.actuator_sizing import SizingError, load_actuators
+    from exo_sizing.report import DEFAULT_ACTUATORS, sizing_from_result
 
     if not Path(spec.bag).exists():
         raise BagError(f"{spec.bag}: no such bag")

@@ -158,7 +158,7 @@ def write_gait(w: Any, g: GaitOutputs) -> None:
     """Write ``/exo/gait_events`` and ``/exo/gait_phase`` with a ``BagWriter`` (the phases
     encoded from arrays, one template per set of strings).
     """
-    from exo_pipeline.bagio import stamp_fields  # lazy: keeps this module free of rosbags
+    from exo_io.bagio import stamp_fields  # lazy: keeps this module free of rosbags
 
     for e in g.events:
         m = w.new(GAIT_EVENT)

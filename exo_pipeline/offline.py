@@ -13,13 +13,11 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from exo_core.errors import ProcessError
 from exo_dynamics.contact import GroundLoad
 from exo_dynamics.inverse_dynamics import InverseDynamics
 from exo_dynamics.model import BASE, COORDINATES, JOINTS
-from exo_msgs_py import topics
-from exo_msgs_py.convert import ESTIMATE_FIELDS
-from exo_pipeline import plausibility, wearable_torques
-from exo_pipeline.bagio import (
+from exo_io.bagio import (
     BagError,
     BagWriter,
     RawTopic,
@@ -29,11 +27,12 @@ from exo_pipeline.bagio import (
     set_floats,
     stamp_fields,
 )
-from exo_pipeline.config import PipelineConfig
-from exo_pipeline.errors import ProcessError
+from exo_io.config import PipelineConfig
+from exo_msgs_py import topics
+from exo_msgs_py.convert import ESTIMATE_FIELDS
+from exo_pipeline import plausibility, wearable_torques
 from exo_pipeline.gait_outputs import gait_outputs, write_gait
 from exo_pipeline.sensor_inputs import ImuTrial, SensorInputs
-from exo_pipeline.sizing_report import write_result_sizing
 from exo_pipeline.steps import (
     InputStats,
     JointInput,
@@ -46,6 +45,7 @@ from exo_pipeline.steps import (
     plate_buffers,
 )
 from exo_sensors.joint_filter import Estimate, butterworth_states
+from exo_sizing.report import write_result_sizing
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
 ESTIMATE = "exo_msgs/msg/JointStateEstimate"

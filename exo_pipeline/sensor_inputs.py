@@ -19,9 +19,8 @@ import numpy as np
 
 from exo_dynamics.anthropometry import Subject
 from exo_dynamics.model import COORDINATES, Biped
-from exo_dynamics.synthetic import TrialKinematics
+from exo_io.bagio import read_bag
 from exo_msgs_py import topics
-from exo_pipeline.bagio import read_bag
 from exo_pipeline.steps import InputStats, StampGuard
 from exo_sensors.accel_only import AccelOnlyEKF
 from exo_sensors.chain_ekf import ChainEKF, ChainFilterError, ChainSettings
@@ -35,6 +34,7 @@ from exo_sensors.markers import (
     helen_hayes_layout,
     reconstruct_trial,
 )
+from exo_sim.walk import TrialKinematics
 
 IMU = "sensor_msgs/msg/Imu"
 MARKER_SET = "exo_msgs/msg/MarkerSet"
@@ -369,7 +369,7 @@ def synth_sensor_events(
     seed: int,
 ) -> Iterator[tuple[float, Callable[[], None]]]:
     """Time-stamped write actions for the synthetic sensor messages (merge them in time)."""
-    from exo_sensors.imu_sim import ImuNoise, simulate_imus  # synthesis only
+    from exo_sim.imu import ImuNoise, simulate_imus  # synthesis only
 
     rng = np.random.default_rng(seed + 7919)
     events: list[tuple[float, Callable[[], None]]] = []

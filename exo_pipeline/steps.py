@@ -27,7 +27,7 @@ from exo_sensors.joint_filter import (
 )
 
 if TYPE_CHECKING:
-    from exo_pipeline.config import PipelineConfig
+    from exo_io.config import PipelineConfig
 
 TRANSLATIONS = ("pelvis_x", "pelvis_z")
 _NO_MEASUREMENT = np.full(len(COORDINATES), np.nan)  # copied per sample

@@ -351,7 +351,7 @@ def apply(
 
 def write_uncertainty(w: Any, res: Any) -> None:
     """Write the torque std and the estimated foot loads of a ``Result`` (no-op without)."""
-    from exo_pipeline.bagio import set_floats  # lazy: keeps this module light for tests
+    from exo_io.bagio import set_floats  # lazy: keeps this module light for tests
 
     wt: WearableTorques | None = getattr(res, "wearable", None)
     if wt is None:

@@ -31,8 +31,8 @@ import pinocchio as pin
 from exo_dynamics.contact import FootLoad, plate_load
 from exo_dynamics.inverse_dynamics import rnea_with_loads
 from exo_dynamics.model import COORDINATES, Biped, center_of_mass
+from exo_io.config import PipelineConfig, load_config
 from exo_pipeline import wearable_torques
-from exo_pipeline.config import PipelineConfig, load_config
 from exo_pipeline.offline import estimate_states, load_trial
 from exo_sensors import gait_events as ge
 from exo_sensors.imu_model import GRAVITY

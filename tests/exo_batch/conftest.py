@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from exo_pipeline.synth_bag import SynthSettings, plate_config, write_synthetic
+from exo_sim.walk_bag import SynthSettings, plate_config, write_synthetic
 
 # (id, speed km/h, mass kg, height m, condition)
 COHORT = [

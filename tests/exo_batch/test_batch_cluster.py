@@ -22,7 +22,7 @@ from rosbags.highlevel import AnyReader
 from exo_batch.manifest import TrialSpec, load_manifest
 from exo_batch.runner import run_batch, start_client
 from exo_batch.trial_job import trial_dir
-from exo_pipeline.config import load_config
+from exo_io.config import load_config
 from exo_pipeline.offline import process_bag
 
 pytestmark = pytest.mark.slow

@@ -9,9 +9,9 @@ import pinocchio as pin
 
 from exo_dynamics import ground_reaction as gr
 from exo_dynamics.anthropometry import make_subject
-from exo_dynamics.gait_reference import normal_gait
 from exo_dynamics.model import Biped, build_biped
-from exo_dynamics.synthetic import sample_trial, treadmill_kinematics
+from exo_sim.gait_reference import normal_gait
+from exo_sim.walk import sample_trial, treadmill_kinematics
 
 
 @cache

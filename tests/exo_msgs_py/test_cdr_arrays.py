@@ -12,9 +12,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from exo_io.bagio import read_topics
 from exo_msgs_py import cdr_arrays as ca
 from exo_msgs_py.typestore import get_typestore as get_ts
-from exo_pipeline.bagio import read_topics
 
 ROOT = Path(__file__).resolve().parents[2]
 BAGS = sorted(p for p in (ROOT / "bags").iterdir() if (p / "metadata.yaml").exists())
@@ -130,7 +130,7 @@ def test_encoded_topics_read_back_exactly(tmp_path: Path, storage: str) -> None:
     """Whole topics encoded from arrays (NaN, infinities, -0.0 among the values) are the
     bytes rosbags serializes message by message, and rosbags reads back every value.
     """
-    from exo_pipeline.bagio import open_writer, read_bag, set_floats, stamp_fields
+    from exo_io.bagio import open_writer, read_bag, set_floats, stamp_fields
 
     rng = np.random.default_rng(3)
     n, names = 50, [f"j{i}" for i in range(7)]

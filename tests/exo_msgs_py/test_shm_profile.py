@@ -164,7 +164,7 @@ def test_exo_run_network_shm_starts_and_stops(tmp_path):
     env.pop(dds.PROFILE_ENV, None)  # the child picks the profile from --network
     cmd = ["run", "--config", "config/demo.yaml", "--network", "shm", "--duration", "1"]
     out = subprocess.run(
-        [sys.executable, "-m", "exo_pipeline.cli", *cmd],
+        [sys.executable, "-m", "exo_cli.main", *cmd],
         check=False,
         cwd=root,
         env=env,

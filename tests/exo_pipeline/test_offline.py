@@ -6,13 +6,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from exo_cli.main import main, truth_rmse
 from exo_dynamics.model import COORDINATES, JOINTS
+from exo_io.bagio import BagError, open_writer, read_bag, set_floats
+from exo_io.config import ConfigError, parse_config
 from exo_msgs_py import topics
-from exo_pipeline.bagio import BagError, open_writer, read_bag, set_floats
-from exo_pipeline.cli import main, truth_rmse
-from exo_pipeline.config import ConfigError, parse_config
 from exo_pipeline.offline import JOINT_STATE, TORQUE_NAMES, WRENCH, ProcessError, process_bag
-from exo_pipeline.synth_bag import SynthSettings, plate_config, synth_config, write_synthetic
+from exo_sim.walk_bag import SynthSettings, plate_config, synth_config, write_synthetic
 
 SHORT = {"duration": 4.0, "plate_rate": 500.0}  # 4 strides at 5 km/h; plates aligned at 5x
 
@@ -40,9 +40,9 @@ def _cfg(threshold=20.0, **kinematics):
 def test_true_kinematics_reproduce_true_torques(clean_bag):
     """Fed the true q, qd, qdd and exact plate wrenches, the torques equal the truth to
     1e-6 N m (threshold 0 so no small load is dropped). The truth comes from the whole-body
-    Newton-Euler of ``exo_dynamics.reference``, the estimate from Pinocchio's RNEA: two
+    Newton-Euler of ``exo_sim.reference``, the estimate from Pinocchio's RNEA: two
     formulations that agree to round-off (1e-11 N m here; 1e-9 on random states in
-    tests/exo_dynamics/reference), so any bug in either shows as N m.
+    tests/exo_sim/reference), so any bug in either shows as N m.
     """
     res = process_bag(
         clean_bag, _cfg(0.0, input="/truth/joint_state_estimate"), show_progress=False

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from exo_io.bagio import open_writer, read_bag
+from exo_io.config import load_config, parse_config, read_yaml_mapping
 from exo_msgs_py import topics
-from exo_pipeline.bagio import open_writer, read_bag
-from exo_pipeline.config import load_config, parse_config, read_yaml_mapping
 from exo_pipeline.offline import process_bag
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -12,9 +12,9 @@ from filterpy.common import Q_continuous_white_noise
 from filterpy.kalman import KalmanFilter
 
 from exo_dynamics.model import COORDINATES, JOINTS
+from exo_io.bagio import open_writer, read_bag
+from exo_io.config import load_config
 from exo_msgs_py import topics
-from exo_pipeline.bagio import open_writer, read_bag
-from exo_pipeline.config import load_config
 from exo_pipeline.offline import process_bag
 from exo_pipeline.steps import SETTLE_FACTOR, JointStateStep, TorqueGate
 from exo_sensors.joint_filter import FilterSettings

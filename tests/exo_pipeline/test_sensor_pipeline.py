@@ -14,10 +14,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from exo_cli.main import main
+from exo_io.bagio import open_writer, read_bag
+from exo_io.config import ConfigError, load_config, parse_config
 from exo_msgs_py import topics
-from exo_pipeline.bagio import open_writer, read_bag
-from exo_pipeline.cli import main
-from exo_pipeline.config import ConfigError, load_config, parse_config
 from exo_pipeline.offline import process_bag
 from exo_pipeline.sensor_inputs import IMU, MARKER_SET, MOCAP4R2, truth_errors
 

@@ -1,6 +1,6 @@
 """Torques without plates on synthetic treadmill walks at 3, 5 and 7 km/h (issue 8).
 
-Trials are sampled in memory (``exo_dynamics.synthetic``): 8 s at 100 Hz, 65 kg, 1.78 m.
+Trials are sampled in memory (``exo_sim.walk``): 8 s at 100 Hz, 65 kg, 1.78 m.
 Kinematic paths: (a) the exact coordinates; (b) measured angles with 0.5 deg / 1 mm white
 noise (``exo synth``'s defaults) through the pipeline's RTS smoother; (c) seven IMUs at
 200 Hz with white noise and a constant bias per axis (``ImuNoise()``, as ``exo synth``)
@@ -21,16 +21,16 @@ import numpy as np
 import pytest
 
 from exo_dynamics.anthropometry import make_subject
-from exo_dynamics.gait_reference import normal_gait
 from exo_dynamics.inverse_dynamics import rnea_with_loads
 from exo_dynamics.model import COORDINATES, Biped, build_biped
-from exo_dynamics.synthetic import sample_trial, treadmill_kinematics
+from exo_io.config import ConfigError, parse_config
 from exo_pipeline import wearable_torques as wt
-from exo_pipeline.config import ConfigError, parse_config
 from exo_pipeline.offline import Trial, estimate_states
 from exo_pipeline.steps import InputStats
-from exo_pipeline.synth_bag import SynthSettings, synth_config
 from exo_sensors.joint_filter import Estimate
+from exo_sim.gait_reference import normal_gait
+from exo_sim.walk import sample_trial, treadmill_kinematics
+from exo_sim.walk_bag import SynthSettings, synth_config
 
 MASS = 65.0
 DURATION, RATE = 8.0, 100.0
@@ -61,11 +61,11 @@ def imu_estimates(speed: float, smoother: str = "none") -> list[Estimate]:
     ``ImuNoise()``) through the chain EKF with config/imu_walk.yaml's settings (and
     ``sensors.smoother``), at the trial's 100 Hz frames.
     """
+    from exo_io.config import load_config
     from exo_msgs_py import topics
-    from exo_pipeline.config import load_config
     from exo_pipeline.sensor_inputs import ImuTrial, parse_sensors
     from exo_sensors.imu_model import ImuReading, default_mounts
-    from exo_sensors.imu_sim import ImuNoise, simulate_imus
+    from exo_sim.imu import ImuNoise, simulate_imus
 
     b, w = _biped(), walk(speed)
     mounts = default_mounts(b, topics.IMU_SEGMENTS)
@@ -298,10 +298,10 @@ def test_exo_process_estimated_bag(tmp_path: object) -> None:
     """
     from pathlib import Path
 
-    from exo_pipeline.bagio import read_bag
-    from exo_pipeline.cli import truth_rmse
+    from exo_cli.main import truth_rmse
+    from exo_io.bagio import read_bag
     from exo_pipeline.offline import process_bag
-    from exo_pipeline.synth_bag import write_synthetic
+    from exo_sim.walk_bag import write_synthetic
 
     tmp = Path(str(tmp_path))
     s = SynthSettings(duration=4.0)
@@ -332,9 +332,9 @@ def test_imu_bag_source_agnostic() -> None:
     from dataclasses import replace
     from pathlib import Path
 
+    from exo_io.bagio import read_bag
+    from exo_io.config import GrfSettings, load_config
     from exo_msgs_py import topics
-    from exo_pipeline.bagio import read_bag
-    from exo_pipeline.config import GrfSettings, load_config
     from exo_pipeline.offline import process_bag
 
     root = Path(__file__).resolve().parents[2]

@@ -1,7 +1,7 @@
 """Gait-event timing on 60 s synthetic treadmill walks at 3, 5 and 7 km/h.
 
 Truth: in the synthetic walk a leg's heel strikes when its cycle fraction crosses 0 and toes
-off at the stance fraction (``exo_dynamics.synthetic``). Plates: the trial's exact per-foot
+off at the stance fraction (``exo_sim.walk``). Plates: the trial's exact per-foot
 vertical force plus 2 N white noise at 200 Hz. Gyro: the exact shank rate
 d(pelvis_tilt + hip - knee)/dt plus a 3 deg/s bias and 1 deg/s white noise at 200 Hz (a
 MEMS gyro's noise is about 0.1 deg/s at this bandwidth; the bias is an uncalibrated one).
@@ -19,12 +19,12 @@ import numpy as np
 import pytest
 
 from exo_dynamics.anthropometry import make_subject
-from exo_dynamics.gait_reference import normal_gait
 from exo_dynamics.model import build_biped
-from exo_dynamics.synthetic import sample_trial, treadmill_kinematics
 from exo_pipeline import gait_outputs
 from exo_sensors import gait_events as ge
 from exo_sensors.joint_filter import butterworth_states
+from exo_sim.gait_reference import normal_gait
+from exo_sim.walk import sample_trial, treadmill_kinematics
 
 SPEEDS = (3.0, 5.0, 7.0)
 DURATION = 60.0
@@ -273,10 +273,10 @@ def test_process_bag_writes_gait_topics(tmp_path: object) -> None:
     """
     from collections import Counter
 
-    from exo_pipeline.bagio import read_bag
-    from exo_pipeline.config import parse_config
+    from exo_io.bagio import read_bag
+    from exo_io.config import parse_config
     from exo_pipeline.offline import process_bag, summary
-    from exo_pipeline.synth_bag import SynthSettings, synth_config, write_synthetic
+    from exo_sim.walk_bag import SynthSettings, synth_config, write_synthetic
 
     s = SynthSettings(duration=6.0)
     write_synthetic(tmp_path / "in", s)  # type: ignore[operator]

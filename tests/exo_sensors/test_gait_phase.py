@@ -14,11 +14,11 @@ import numpy as np
 import pytest
 
 from exo_dynamics.anthropometry import make_subject
-from exo_dynamics.gait_reference import normal_gait
 from exo_dynamics.model import build_biped
-from exo_dynamics.synthetic import treadmill_kinematics
 from exo_sensors import gait_events as ge
 from exo_sensors import gait_phase as gp
+from exo_sim.gait_reference import normal_gait
+from exo_sim.walk import treadmill_kinematics
 
 RATE = 200.0
 DURATION = 60.0

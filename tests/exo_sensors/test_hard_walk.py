@@ -16,14 +16,14 @@ import pinocchio as pin
 import pytest
 
 from exo_dynamics.anthropometry import make_subject
-from exo_dynamics.gait_reference import normal_gait
 from exo_dynamics.model import build_biped
-from exo_dynamics.synthetic import treadmill_kinematics
 from exo_msgs_py import topics
 from exo_sensors.calibration import SensorSeries, calibrate
 from exo_sensors.chain_ekf import ChainEKF, ChainSettings
 from exo_sensors.imu_model import ImuReading, Mount, default_mounts, ground_height
-from exo_sensors.imu_sim import HardWalk, ImuNoise, simulate_imus, stance_envelope
+from exo_sim.gait_reference import normal_gait
+from exo_sim.imu import HardWalk, ImuNoise, simulate_imus, stance_envelope
+from exo_sim.walk import treadmill_kinematics
 
 RATE, STAND, WALK = 100.0, 2.0, 8.0
 HIP_KNEE = [3, 4, 6, 7]
@@ -165,10 +165,10 @@ def _wearable_rmse(tr, walk: str) -> float:
     """
     from pathlib import Path
 
-    from exo_dynamics.synthetic import sample_trial
+    from exo_io.config import load_config
     from exo_pipeline import wearable_torques as wt
-    from exo_pipeline.config import load_config
     from exo_pipeline.sensor_inputs import ImuTrial, parse_sensors
+    from exo_sim.walk import sample_trial
 
     b, st = tr["biped"], tr["walks"][walk]
     truth = np.array([s.tau for s in sample_trial(b, tr["swayed"], st.t)])

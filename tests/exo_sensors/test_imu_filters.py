@@ -1,6 +1,6 @@
 """Chain EKF, accelerometer-only EKF and complementary baseline on a simulated walk.
 
-Trial: 65 kg / 1.78 m, 5 km/h treadmill, 7 IMUs at 200 Hz, 5 s; noise (exo_sensors.imu_sim
+Trial: 65 kg / 1.78 m, 5 km/h treadmill, 7 IMUs at 200 Hz, 5 s; noise (exo_sim.imu
 defaults): gyro 0.01 rad/s white + 0.005 rad/s bias std per axis, accelerometer 0.05 m/s^2
 white + 0.05 m/s^2 bias std; readings from finite differences of the sensor poses, not from
 the filters' measurement model. RMSE after a 1 s warm-up. Bounds: the issue's goal (2 deg at
@@ -12,15 +12,15 @@ import numpy as np
 import pytest
 
 from exo_dynamics.anthropometry import make_subject
-from exo_dynamics.gait_reference import normal_gait
 from exo_dynamics.model import build_biped
-from exo_dynamics.synthetic import treadmill_kinematics
 from exo_msgs_py import topics
 from exo_sensors.accel_only import AccelOnlyEKF
 from exo_sensors.chain_ekf import ChainEKF, ChainFilterError, ChainSettings
 from exo_sensors.complementary import ComplementaryFilter
 from exo_sensors.imu_model import ImuReading, default_mounts
-from exo_sensors.imu_sim import ImuSimError, simulate_imus
+from exo_sim.gait_reference import normal_gait
+from exo_sim.imu import ImuSimError, simulate_imus
+from exo_sim.walk import treadmill_kinematics
 
 HIP, KNEE, ANKLE = [3, 6], [4, 7], [5, 8]
 

@@ -110,9 +110,9 @@ def test_model_agrees_with_the_finite_difference_oracle(biped, model):
     h = 0.25 ms, and the same bound in rad/s for the gyro's log-map difference. A missing
     term in either (omega x v is up to several m/s^2 here) is far outside.
     """
-    from exo_dynamics.gait_reference import normal_gait
-    from exo_dynamics.synthetic import treadmill_kinematics
-    from exo_sensors.imu_sim import ImuNoise, simulate_imus
+    from exo_sim.gait_reference import normal_gait
+    from exo_sim.imu import ImuNoise, simulate_imus
+    from exo_sim.walk import treadmill_kinematics
 
     kin = treadmill_kinematics(biped, normal_gait(5.0, 1.78))
     mounts = default_mounts(biped, list(SEGMENT_JOINT))

@@ -4,9 +4,7 @@ import numpy as np
 import pytest
 
 from exo_dynamics.anthropometry import make_subject
-from exo_dynamics.gait_reference import normal_gait
 from exo_dynamics.model import build_biped
-from exo_dynamics.synthetic import treadmill_kinematics
 from exo_sensors.markers import (
     HELEN_HAYES,
     MarkerError,
@@ -18,6 +16,8 @@ from exo_sensors.markers import (
     reconstruct,
     reconstruct_trial,
 )
+from exo_sim.gait_reference import normal_gait
+from exo_sim.walk import treadmill_kinematics
 
 
 @pytest.fixture(scope="module")

@@ -14,13 +14,13 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from exo_dynamics import sit_to_stand as sts
 from exo_dynamics.anthropometry import make_subject
 from exo_dynamics.model import COORDINATES, build_biped
-from exo_dynamics.reference import lagrange_euler as le
 from exo_pipeline.steps import measurement_scales
 from exo_sensors import sit_to_stand as ss
 from exo_sensors.joint_filter import FilterSettings, KalmanBank, butterworth_states
+from exo_sim import sit_to_stand as sts
+from exo_sim.reference import lagrange_euler as le
 
 RATE = 200.0
 

@@ -21,10 +21,10 @@ from geometry_msgs.msg import WrenchStamped  # noqa: E402
 from rclpy.serialization import serialize_message  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
+from exo_io.config import load_config  # noqa: E402
 from exo_msgs_py import topics  # noqa: E402
-from exo_pipeline.config import load_config  # noqa: E402
-from exo_pipeline.nodes.inverse_dynamics_node import InverseDynamicsNode  # noqa: E402
-from exo_pipeline.nodes.joint_state_node import JointStateNode  # noqa: E402
+from exo_ros.inverse_dynamics_node import InverseDynamicsNode  # noqa: E402
+from exo_ros.joint_state_node import JointStateNode  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 RAW = yaml.safe_load((ROOT / "config" / "demo.yaml").read_text())

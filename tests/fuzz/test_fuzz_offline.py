@@ -22,12 +22,12 @@ sys.path.insert(0, str(Path(__file__).parent))
 from strategies import FUZZ, VALUES, WRENCHES, joint_samples, stamp_streams
 
 from exo_dynamics.model import COORDINATES
+from exo_io.bagio import BagError
+from exo_io.config import ConfigError, load_config, parse_config
 from exo_msgs_py import topics
-from exo_pipeline.bagio import BagError
-from exo_pipeline.config import ConfigError, load_config, parse_config
 from exo_pipeline.offline import ProcessError, Trial, process_bag, process_trial
 from exo_pipeline.steps import InputStats, JointInput, PlateBuffer, StampGuard
-from exo_pipeline.synth_bag import SynthSettings, write_synthetic
+from exo_sim.walk_bag import SynthSettings, write_synthetic
 
 ROOT = Path(__file__).resolve().parents[2]
 DEMO_CONFIG = ROOT / "config" / "demo.yaml"

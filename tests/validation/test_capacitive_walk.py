@@ -17,7 +17,7 @@ import pinocchio as pin
 import pytest
 
 from exo_dynamics.model import COORDINATES
-from exo_pipeline.config import load_config
+from exo_io.config import load_config
 from exo_pipeline.offline import estimate_states, load_trial
 from exo_sensors.imu_model import ImuReading, Mount
 from validation import capacitive_walk as cw
@@ -80,7 +80,7 @@ def test_belts_brought_in_step() -> None:
     then dips towards zero (walking has no flight phase). Found from the belts alone, and
     the physical oracle holds once it is brought forward: the total's lowest value rises.
     """
-    from exo_pipeline import opensense
+    from exo_io import opensense
 
     def total_min(belts: list) -> float:
         fz = belts[0].force[300:, 2] + belts[1].force[300:, 2]  # walking: after 3 s
@@ -150,7 +150,7 @@ def test_published_torque_std_is_of_the_right_size(reports: dict, sub: str) -> N
 
 def _angles(bag: Path, start: float | None = None, rotate: np.ndarray | None = None,
             recalibrate: bool = False) -> tuple[np.ndarray, np.ndarray]:
-    from exo_pipeline import import_cmd
+    from exo_cli import import_cmd
     from exo_sensors.calibration import SensorSeries, calibrate
     from exo_sensors.imu_model import ImuReading
 
@@ -339,9 +339,9 @@ def test_live_node_publishes_the_reinitialisation(bags: dict[str, Path],
     callbacks) says so in ``/diagnostics``: WARN, one re-initialisation, which sensor.
     """
     pytest.importorskip("rclpy")
-    from exo_pipeline.nodes import params
-    from exo_pipeline.nodes.diagnostics import WARN
-    from exo_pipeline.nodes.joint_state_node import JointStateNode
+    from exo_ros import params
+    from exo_ros.diagnostics import WARN
+    from exo_ros.joint_state_node import JointStateNode
 
     bag = bags["08"]
     raw = params.read_yaml(str(bag) + ".yaml")

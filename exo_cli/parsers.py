@@ -1,0 +1,98 @@
+"""The ``exo`` sub-command parsers whose commands live in heavy modules, built without
+importing those modules: each command is named by ``"module:function"`` and loaded when it
+runs (:func:`exo_cli.args.lazy`), so ``exo --help`` loads neither Pinocchio nor
+SciPy, rosbags, filterpy, Matplotlib or rclpy.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from exo_cli import args as cli_args
+from exo_msgs_py import topics
+
+
+def add_synth_sensor_arguments(p: Any) -> None:
+    """``exo synth`` options for IMUs and markers (an argparse parser)."""
+    g = p.add_argument_group("wearable sensors and markers")
+    g.add_argument(
+        "--imu",
+        default="",
+        metavar="SEGMENTS",
+        help=f"comma-separated IMU segments or 'all' ({','.join(topics.IMU_SEGMENTS)})",
+    )
+    g.add_argument("--imu-rate", type=cli_args.positive, default=200.0, help="IMU Hz (100-1000)")
+    g.add_argument("--accel-only", action="store_true", help="gyro and orientation flagged -1")
+    g.add_argument("--imu-orientation", action="store_true", help="also fill orientation")
+    g.add_argument("--gyro-noise", type=cli_args.non_negative, default=0.01,
+                   help="rad/s white, per sample")
+    g.add_argument("--gyro-bias", type=cli_args.non_negative, default=0.005,
+                   help="rad/s bias std per axis")
+    g.add_argument("--accel-noise", type=cli_args.non_negative, default=0.05, help="m/s^2 white")
+    g.add_argument("--accel-bias", type=cli_args.non_negative, default=0.05,
+                   help="m/s^2 bias std per axis")
+    g.add_argument("--markers", action="store_true", help="Helen Hayes markers (16)")
+    g.add_argument("--marker-rate", type=cli_args.positive, default=100.0, help="markers Hz")
+    g.add_argument("--marker-noise", type=cli_args.non_negative, default=1.0,
+                   help="marker noise std, mm")
+    g.add_argument("--occlusions", type=int, default=0, help="occlusion gaps (0.03-0.3 s)")
+    g.add_argument("--no-joint-states", action="store_true", help="omit /joint_states/measured")
+
+
+def add_size_parser(subparsers: Any) -> Any:
+    """Register ``exo size`` (:mod:`exo_cli.size_cmd`)."""
+    p = subparsers.add_parser("size", help="actuator sizing table (motor and gear per joint)")
+    p.add_argument("bag", help="input bag, output bag of exo process, or synthetic bag")
+    p.add_argument("--config", required=True, help="pipeline config (subject mass, plates)")
+    p.add_argument("--actuators",
+                   help="actuator catalogue YAML (default: config/actuators.yaml)")
+    p.add_argument("--report", help="write sizing.md and CSV files to this directory")
+    p.add_argument("--plots", help="write PNG plots to this directory")
+    p.add_argument("--truth", action="store_true",
+                   help="size from the bag's /truth/joint_torques (synthetic bags)")
+    p.add_argument("--safety-factor", type=float, help="override the catalogue's")
+    p.add_argument("--window", type=float, help="cycle length (s) when no heel strike is known")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cli_args.lazy("exo_cli.size_cmd:cmd_size"))
+    return p
+
+
+def add_import_parsers(sub: Any) -> None:
+    """Register ``exo import`` and ``exo calibrate`` (:mod:`exo_cli.import_cmd`)."""
+    imp = sub.add_parser("import", help="a lab's or a wearable's files into a contract bag")
+    kinds = imp.add_subparsers(dest="kind", required=True)
+    o = kinds.add_parser("opensense", help="OpenSense/Xsens *_Accel.trc, *_Gyro.trc files")
+    o.add_argument("--accel", required=True, help="*_Accel.trc (m/s^2, sensor axes)")
+    o.add_argument("--gyro", required=True, help="*_Gyro.trc (rad/s, sensor axes)")
+    o.add_argument("--orientations", help="*_Orientations.sto (quaternions w,x,y,z)")
+    o.add_argument("--grf", help="GRF .mot with r*/l* belt columns (force, COP, free moment)")
+    o.add_argument("--mass", type=float, required=True, help="subject mass, kg")
+    o.add_argument("--height", type=float, required=True, help="subject height, m")
+    o.add_argument("--window", type=float, nargs=2, metavar=("START", "END"),
+                   help="keep samples in [START, END) s of file time")
+    o.add_argument("--align-belts", action="store_true",
+                   help="bring a right belt found out of step with the left one back in step")
+    o.add_argument("--out", required=True, help="output bag (mcap); config at OUT.yaml")
+    o.set_defaults(func=cli_args.lazy("exo_cli.import_cmd:cmd_import_opensense"))
+    c = sub.add_parser("calibrate", help="IMU mountings from a standing start and walking")
+    c.add_argument("bag")
+    c.add_argument("--config", required=True)
+    c.add_argument("--out", help="write the calibrated config here (default: in place)")
+    c.set_defaults(func=cli_args.lazy("exo_cli.import_cmd:cmd_calibrate"))
+
+
+def add_bag_parser(sub: Any) -> None:
+    """Register ``exo bag recover`` (:mod:`exo_io.bag_recover`)."""
+    b = sub.add_parser("bag", help="bag maintenance: recover a killed recording")
+    bsub = b.add_subparsers(dest="bag_command", required=True)
+    r = bsub.add_parser(
+        "recover",
+        help="make a truncated or unindexed bag readable",
+        description="Salvage a bag whose mcap file was cut short (a killed recorder) up to its "
+        "last whole chunk, or write the metadata.yaml of a folder that lacks it (as `ros2 "
+        "bag reindex`). Without --out a truncated bag is replaced by the recovered one and "
+        "the original folder is kept as BAG.orig.",
+    )
+    r.add_argument("bag", metavar="BAG")
+    r.add_argument("--out", help="write the recovered bag here and leave BAG unchanged")
+    r.set_defaults(func=cli_args.lazy("exo_io.bag_recover:cmd_recover"))

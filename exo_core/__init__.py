@@ -1,0 +1,1 @@
+"""What every exo package shares: the error base and the names of joints, feet and legs."""

@@ -1,0 +1,349 @@
+"""Per-frame (causal) gait and sizing steps of the live nodes (no rclpy here).
+
+The offline pipeline (:mod:`exo_pipeline.gait_outputs`, :mod:`exo_sizing.report`)
+sees a whole trial; these classes take one inverse-dynamics frame at a time (time,
+coordinates, velocities, accelerations, torques, foot loads) and call the same detectors of
+:mod:`exo_sensors` in the same order, so that replaying the offline frames through them gives
+the offline *causal* variant:
+
+* events: ``PlateContactDetector`` (unrefined: the offline refinement of plate events walks
+  forward in time for toe off and uses the whole record's noise floor) and
+  ``FootKinematicsDetector`` exactly as ``gait_outputs.kinematic_events``;
+* phase: ``GaitPhaseEstimator`` fed in detection order with toe off predicted, i.e.
+  ``run_phases(events, t, live=True)``; the source is the plates when plates are configured,
+  else foot kinematics (offline decides with hindsight);
+* activity: ``walking`` from the frame at which both legs have a complete stride (offline
+  labels the whole trial); otherwise sit-to-stand by the causal ``SitToStandDetector``,
+  reported once the centre of mass has risen half of ``rise_min`` above its height at the
+  detected start and while no toe off has been seen (walking also moves the centre of mass
+  past ``v_on``; offline rules walking out with hindsight);
+* sizing: ``size_actuators`` over the frames so far, with the heel strikes so far, after
+  each completed right-leg stride, as ``write_sizing`` writes its per-cycle messages.
+"""
+
+from __future__ import annotations
+
+import os
+from collections import deque
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from exo_dynamics.model import COORDINATES, JOINTS, Biped
+from exo_pipeline.gait_outputs import KinematicEventStep
+from exo_sensors import gait_events as ge
+from exo_sensors import gait_phase as gp
+from exo_sensors import sit_to_stand as ss
+from exo_sizing.actuator_sizing import (
+    JointStats,
+    SizingError,
+    SizingResult,
+    SizingSettings,
+    size_actuators,
+)
+from exo_sizing.streaming import (
+    DemandChunk,
+    StatsChunk,
+    demand_chunk,
+    select_chunks,
+    stats_chunk,
+    whole_stats,
+)
+
+FOOT = {"right": "foot_r", "left": "foot_l"}
+_JOINT_IDX = [COORDINATES.index(j) for j in JOINTS]
+
+
+def foot_fz(loads: Mapping[str, Any], leg: str) -> float:
+    """Vertical ground force on ``leg``'s foot (N; 0 when no plate loads it)."""
+    ld = loads.get(FOOT[leg])
+    return float(ld.force[2]) if ld is not None else 0.0
+
+
+@dataclass
+class GaitFrame:
+    """What one frame gives the gait topics."""
+
+    t: float
+    events: list[ge.GaitEvent]
+    phases: dict[str, gp.LegPhase]
+    activity: str
+    activity_phase: str
+    activity_fraction: float
+    cadence: float
+
+
+@dataclass
+class GaitStep:
+    """Causal gait events, phase and activity, one frame at a time."""
+
+    biped: Biped
+    use_plates: bool  # phase from plate events (else from foot kinematics)
+    plate: dict[str, ge.PlateContactDetector] = field(
+        default_factory=lambda: {leg: ge.PlateContactDetector(leg) for leg in ge.LEGS}
+    )
+    kin: KinematicEventStep = field(init=False)
+    phase: gp.GaitPhaseEstimator = field(default_factory=gp.GaitPhaseEstimator)
+    sts: ss.SitToStandDetector = field(default_factory=ss.SitToStandDetector)
+    strikes: dict[str, int] = field(default_factory=lambda: dict.fromkeys(ge.LEGS, 0))
+    walking: bool = False
+    stepped: bool = False  # a toe off in the phase source: not a sit-to-stand
+    sts_z0: float = np.inf  # COM height at the detected start of a rise
+    frames: int = 0
+    _cadence: float | None = None  # of the strides so far (recomputed after events)
+
+    def __post_init__(self) -> None:
+        self.kin = KinematicEventStep(self.biped)
+
+    @property
+    def source(self) -> str:
+        """The events the phase follows."""
+        return ge.SOURCE_FORCEPLATE if self.use_plates else ge.SOURCE_KINEMATICS
+
+    def step(self, t: float, q: np.ndarray, qd: np.ndarray, loads: Mapping[str, Any]) -> GaitFrame:
+        """Feed one frame (``COORDINATES`` order, ``loads``: foot -> GroundLoad)."""
+        self.frames += 1
+        plate: list[ge.GaitEvent] = []
+        for leg, det in self.plate.items():
+            plate += det.step(t, foot_fz(loads, leg))
+        kin = self.kin.step(t, q)
+        for e in plate if self.use_plates else kin:
+            self.phase.add(e)
+            if e.event == ge.HEEL_STRIKE:
+                self.strikes[e.leg] += 1
+            self.stepped = self.stepped or e.event == ge.TOE_OFF
+        self.walking = self.walking or min(self.strikes.values()) >= 2
+        phases = {leg: self.phase.at(t, leg) for leg in ge.LEGS}
+        activity, a_phase, a_frac = ss.UNKNOWN, "", 0.0
+        if self.walking:
+            activity, a_phase = "walking", "walking"
+        else:
+            pq, pv = self.biped.to_pin(q), self.biped.to_pin(qd)
+            pin.centerOfMass(self.biped.model, self.biped.data, pq, pv)
+            v, z = self.biped.data.vcom[0], float(self.biped.data.com[0][2])
+            for name, _ in self.sts.step(t, float(v[0]), float(v[2]), z):
+                if name == "start":
+                    self.sts_z0 = z
+            state = self.sts.phase()
+            rose = z - self.sts_z0 >= 0.5 * self.sts.rise_min  # walking: a few cm at most
+            if not self.stepped and rose and (state in ss.PHASES or state == ss.STANDING):
+                activity, a_phase = "sit_to_stand", state
+                a_frac = 1.0 if state == ss.STANDING else 0.0
+        events = plate + kin
+        if plate and kin:
+            events.sort(key=lambda e: e.detected)
+        if events or self._cadence is None:  # the strides change only with an event
+            self._cadence = self.phase.cadence()
+        return GaitFrame(t, events, phases, activity, a_phase, a_frac, self._cadence)
+
+
+def _split(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """tau, qd, qdd of sizing rows (their last axis: tau, qd, qdd of ``JOINTS``)."""
+    n = len(JOINTS)
+    return rows[..., :n], rows[..., n : 2 * n], rows[..., 2 * n :]
+
+
+@dataclass
+class _Chunk:
+    """Frames of one chunk (``rows``: tau, qd, qdd of JOINTS) and their reductions (motor
+    demand, statistics).
+    """
+
+    t: np.ndarray
+    rows: np.ndarray
+    demand: DemandChunk
+    stats: StatsChunk
+
+
+@dataclass
+class SizingStep:
+    """Actuator sizing over the frames so far, after every completed right-leg stride.
+
+    Frames are kept in chunks of about ``chunk`` s, closed at each sizing; each chunk's motor
+    demand and statistics are reduced once (:mod:`exo_sizing.streaming`) and
+    per-cycle statistics computed once, so a sizing costs little more than the percentiles
+    over the frames kept rather than a motor search over them. ``history``: seconds of
+    frames kept (bounded memory live), trimmed one whole chunk at a time, so the statistics
+    cover between ``history`` and ``history + chunk`` s; a bag shorter than that is sized
+    exactly as offline. Heel strikes come from the plate detector with the sizing threshold
+    (``on = strike_threshold``, ``off`` half of it), unrefined.
+    """
+
+    settings: SizingSettings
+    history: float = 120.0
+    chunk: float = 1.0
+    chunks: deque[_Chunk] = field(default_factory=deque)
+    pending_t: list[float] = field(default_factory=list)
+    pending: list[np.ndarray] = field(default_factory=list)  # rows of the open chunk
+    strikes: dict[str, list[float]] = field(default_factory=lambda: {leg: [] for leg in ge.LEGS})
+    detectors: dict[str, ge.PlateContactDetector] = field(default_factory=dict)
+    cycle_cache: dict[tuple[int, float, float], JointStats] = field(default_factory=dict)
+    loaded: bool = False  # a foot was loaded above the threshold (else no events)
+    published: int = 0
+
+    def __post_init__(self) -> None:
+        thr = self.settings.strike_threshold
+        self.detectors = {leg: ge.PlateContactDetector(leg, on=thr, off=thr / 2) for leg in ge.LEGS}
+
+    @property
+    def frames(self) -> int:
+        """Frames kept."""
+        return len(self.pending_t) + sum(c.t.size for c in self.chunks)
+
+    def step(
+        self,
+        t: float,
+        tau: np.ndarray,
+        qd: np.ndarray,
+        qdd: np.ndarray,
+        fz: Mapping[str, float],
+    ) -> tuple[float, SizingResult] | None:
+        """Feed one frame (``COORDINATES`` order; ``fz``: leg -> vertical foot force, N, see
+        :func:`foot_fz`); (cycle end, sizing) when a right-leg stride completes, else None.
+        """
+        i = _JOINT_IDX
+        return self.step_row(t, np.concatenate([tau[i], qd[i], qdd[i]]), fz)
+
+    def step_row(
+        self, t: float, row: np.ndarray, fz: Mapping[str, float]
+    ) -> tuple[float, SizingResult] | None:
+        """:meth:`step` with ``row`` = tau, qd, qdd of ``JOINTS`` (18 values)."""
+        self.pending_t.append(t)
+        self.pending.append(row)
+        end = None
+        for leg, det in self.detectors.items():
+            f = fz[leg]
+            self.loaded = self.loaded or f > self.settings.strike_threshold
+            for e in det.step(t, f):
+                if e.event == ge.HEEL_STRIKE:
+                    self.strikes[leg].append(e.time)
+                    if leg == "right" and len(self.strikes[leg]) >= 2:
+                        end = e.time
+        if end is None:
+            if t - self.pending_t[0] >= self.chunk:
+                self._close()
+            return None
+        return end, self.size(end)
+
+    def _close(self) -> None:
+        """Close the open chunk (reduce its motor demand and statistics), then trim the
+        history.
+        """
+        if not self.pending_t:
+            return
+        t = np.array(self.pending_t)
+        rows = np.array(self.pending).reshape(t.size, 3 * len(JOINTS))
+        prev = None
+        if self.chunks:
+            last = self.chunks[-1]
+            prev = (float(last.t[-1]), *_split(last.rows[-1]))
+        tau, qd, qdd = _split(rows)
+        demand = demand_chunk(t, tau, qd, qdd, self.settings, prev)
+        stats = stats_chunk(t, tau, qd)
+        self.chunks.append(_Chunk(t, rows, demand, stats))
+        self.pending_t, self.pending = [], []
+        trimmed = False
+        while len(self.chunks) > 1 and t[-1] - self.chunks[0].t[-1] > self.history:
+            self.chunks.popleft()
+            trimmed = True
+        if trimmed:
+            t0 = self.chunks[0].t[0]
+            self.cycle_cache = {k: v for k, v in self.cycle_cache.items() if k[1] >= t0}
+            # the last strike stays: it starts the next stride
+            self.strikes = {leg: [s for s in hs if s >= t0] or hs[-1:]
+                            for leg, hs in self.strikes.items()}  # fmt: skip
+
+    def size(self, end: float | None = None) -> SizingResult:
+        """Sizing of the frames kept and the heel strikes up to ``end`` (None: all)."""
+        self._close()
+        if not self.chunks:
+            raise SizingError("no frames to size")
+        t = np.concatenate([c.t for c in self.chunks])
+        tau, qd, qdd = _split(np.concatenate([c.rows for c in self.chunks]))
+        events = None
+        if self.loaded:
+            lim = np.inf if end is None else end
+            events = {
+                leg: np.array([s for s in hs if s <= lim and s >= t[0]])
+                for leg, hs in self.strikes.items()
+            }
+        self.published += 1
+        picks = select_chunks([c.demand for c in self.chunks], self.settings)
+        whole = whole_stats([c.stats for c in self.chunks], t, tau, qd)
+        return size_actuators(
+            t, tau, qd, qdd, JOINTS, self.settings, events,
+            selections=dict(zip(JOINTS, picks, strict=True)), cycle_cache=self.cycle_cache,
+            whole=whole,
+        )  # fmt: skip
+
+
+def sizing_fields(res: SizingResult) -> dict[str, Any]:
+    """The ActuatorSizing fields of a sizing (``sizing_report.fill_message``) as a dict of
+    plain values (picklable, for a worker process).
+    """
+    from types import SimpleNamespace
+
+    from exo_sizing.report import fill_message
+
+    return dict(vars(fill_message(SimpleNamespace(), res)))
+
+
+def packed_batch(
+    frames: Sequence[tuple[float, np.ndarray, np.ndarray, np.ndarray, float, float]],
+) -> np.ndarray:
+    """Frames (t, tau, qd, qdd in ``COORDINATES`` order, then the vertical foot forces of
+    ``ge.LEGS``) as the worker takes them: one (n, 21) array of t, tau, qd, qdd of
+    ``JOINTS`` and the two forces, cheap to pickle. Packed a batch at a time, so that a
+    frame costs the node only a tuple.
+    """
+    t, tau, qd, qdd, fz_r, fz_l = (np.asarray(c, float) for c in zip(*frames, strict=True))
+    i = _JOINT_IDX
+    return np.column_stack((t, tau[:, i], qd[:, i], qdd[:, i], fz_r, fz_l))
+
+
+def sizing_worker(
+    inbox: Any, conn: Any, settings: SizingSettings, history: float, nice: int = 0
+) -> None:
+    """A worker process's loop, ``nice`` added to its niceness first. ``inbox`` (a
+    multiprocessing queue) brings batches of frames (:func:`packed_batch` arrays), ``"final"``
+    (size everything so far) or ``None`` (stop);
+    ``conn`` takes ``("ack", frames)`` after each batch, ``("sizing", end or None, fields,
+    summary)`` for every sizing and ``("error", message)`` for a final sizing that failed.
+    """
+    os.nice(nice)
+    step = SizingStep(settings, history)
+    while True:
+        item = inbox.get()
+        if item is None:
+            break
+        done: list[tuple[float | None, SizingResult]] = []
+        final = isinstance(item, str)  # "final"
+        if final:
+            try:
+                done.append((None, step.size()))
+            except ValueError as exc:  # SizingError: e.g. a single frame
+                conn.send(("error", str(exc)))
+                continue
+        else:
+            n = 3 * len(JOINTS)
+            for row in item:
+                fz = dict(zip(ge.LEGS, row[1 + n :].tolist(), strict=True))
+                r = step.step_row(float(row[0]), row[1 : 1 + n], fz)
+                if r is not None:
+                    done.append(r)
+        for end, res in done:
+            fits = sum(js.selection.chosen is not None for js in res.joints)
+            summary = {
+                "cycles": res.cycles,
+                "segmentation": res.segmentation,
+                "fits": fits,
+                "joints": len(res.joints),
+                "frames kept": step.frames,
+                "sizings": step.published,
+            }
+            conn.send(("sizing", end, sizing_fields(res), summary))
+        if not final:
+            conn.send(("ack", len(item)))

@@ -1,0 +1,1 @@
+"""Torque/speed statistics, motor and gear selection, the actuator catalogue."""

@@ -1,0 +1,212 @@
+"""Motor search over a stream of samples, one chunk at a time (pure numpy).
+
+:func:`exo_sizing.actuator_sizing.select_motor` looks at every sample each time it runs.
+A live sizing after every stride over the last two minutes would redo that for every kept
+sample (about 50 us each at 1 kHz with ``config/actuators.yaml``). Every requirement of a
+(motor, ratio) pair is a sum, a maximum or a minimum over the samples, so here each chunk of
+samples is reduced once, when it is complete (:func:`demand_chunk`), and a selection over any
+run of consecutive chunks combines those reductions (:func:`select_chunks`): the cost of a
+sizing no longer grows with the history kept. The numbers are those of ``select_motor`` on
+the same samples, up to the order of the floating-point sums. The whole-record statistics
+(:func:`exo_sizing.actuator_sizing.joint_stats`) are combined the same way
+(:func:`stats_chunk`, :func:`whole_stats`), except their percentiles, which need the samples.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from exo_sizing.actuator_sizing import (
+    Arr,
+    JointStats,
+    Selection,
+    SizingError,
+    SizingSettings,
+    candidate,
+    choose,
+    interval_work,
+)
+
+
+@dataclass(frozen=True)
+class DemandChunk:
+    """Reductions of one chunk of samples, per (motor, ratio) pair (rows, catalogue order:
+    motors, then their ratios) and joint (columns).
+    """
+
+    t0: float  # first sample time
+    t1: float  # last sample time
+    energy: Arr  # (P, J) trapezoid integral of tau_m^2 between the chunk's samples
+    lead: Arr  # (P, J) the same over the interval from the previous chunk's last sample
+    peak: Arr  # (P, J) max |tau_m|
+    speed: Arr  # (P, J) max |w_m|
+    envelope: Arr  # (P, J) min over samples of available / required torque (inf if none)
+    biggest: Arr  # (J,) max |tau|
+
+
+def _rows(x: Arr) -> Arr:
+    return np.nan_to_num(np.asarray(x, dtype=float)).reshape(len(x), -1)
+
+
+def demand_chunk(
+    t: Arr,
+    tau: Arr,
+    qd: Arr,
+    qdd: Arr,
+    settings: SizingSettings,
+    prev: tuple[float, Arr, Arr, Arr] | None = None,
+) -> DemandChunk:
+    """Reduce samples ``t`` (n,), ``tau``/``qd``/``qdd`` (n, J); ``prev`` is the previous
+    chunk's last sample ``(t, tau, qd, qdd)`` (None for the first chunk), for the interval
+    that joins them.
+    """
+    if not settings.motors:
+        raise SizingError("the actuator catalogue has no motors")
+    t = np.asarray(t, dtype=float)
+    tau, qd, qdd = _rows(tau), _rows(qd), _rows(qdd)
+    if prev is not None:
+        t = np.concatenate([[prev[0]], t])
+        tau, qd, qdd = (np.vstack([_rows(np.atleast_2d(p)), x])
+                        for p, x in zip(prev[1:], (tau, qd, qdd), strict=True))
+    dt = np.diff(t)[:, None]
+    skip = 0 if prev is None else 1  # the previous sample only joins the intervals
+    parts: dict[str, list[Arr]] = {k: [] for k in ("energy", "lead", "peak", "speed", "env")}
+    for m in settings.motors:
+        eta = m.efficiency if m.efficiency is not None else settings.efficiency
+        r = np.asarray(m.ratios or settings.ratios, dtype=float)[:, None, None]
+        tau_m = settings.safety_factor * tau / (r * eta) + m.rotor_inertia * r * qdd
+        w_m = settings.speed_factor * r * qd
+        sq = tau_m**2
+        area = 0.5 * (sq[:, 1:] + sq[:, :-1]) * dt  # (R, n - 1, J)
+        parts["lead"].append(area[:, 0] if skip else np.zeros((r.size, tau.shape[1])))
+        parts["energy"].append(area[:, skip:].sum(axis=1))
+        abs_tau = np.abs(tau_m[:, skip:])
+        parts["peak"].append(abs_tau.max(axis=1))
+        parts["speed"].append(np.abs(w_m[:, skip:]).max(axis=1))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            env = m.peak_envelope(w_m[:, skip:])
+            share = np.where(abs_tau > 0, env / np.where(abs_tau > 0, abs_tau, 1.0), np.inf)
+        parts["env"].append(share.min(axis=1))
+    stack = {k: np.concatenate(v) for k, v in parts.items()}
+    return DemandChunk(
+        float(t[skip]), float(t[-1]), stack["energy"], stack["lead"], stack["peak"],
+        stack["speed"], stack["env"], np.abs(tau[skip:]).max(axis=0),
+    )
+
+
+def select_chunks(chunks: Sequence[DemandChunk], settings: SizingSettings) -> list[Selection]:
+    """Per joint, ``select_motor`` over the samples of consecutive ``chunks``."""
+    if not chunks:
+        raise SizingError("no samples to select a motor for")
+    energy = sum(c.energy for c in chunks) + sum(c.lead for c in chunks[1:])
+    peak = np.max([c.peak for c in chunks], axis=0)
+    speed = np.max([c.speed for c in chunks], axis=0)
+    env = np.min([c.envelope for c in chunks], axis=0)
+    biggest = np.max([c.biggest for c in chunks], axis=0)
+    span = chunks[-1].t1 - chunks[0].t0
+    rms = np.sqrt(energy / span) if span > 0 else peak
+    pairs = [
+        (m, float(ratio), m.efficiency if m.efficiency is not None else settings.efficiency)
+        for m in settings.motors
+        for ratio in (m.ratios or settings.ratios)
+    ]
+    out = []
+    for j in range(biggest.size):
+        cands = [
+            candidate(m, ratio, eta, float(rms[p, j]), float(peak[p, j]), float(speed[p, j]),
+                      float(env[p, j]))
+            for p, (m, ratio, eta) in enumerate(pairs)
+        ]
+        out.append(choose(cands, float(biggest[j]), settings))
+    return out
+
+
+@dataclass(frozen=True)
+class StatsChunk:
+    """Per joint (columns), the sums, maxima and minima of ``joint_stats`` over one chunk's
+    finite samples; the intervals that join chunks are added by :func:`whole_stats`.
+    """
+
+    first: Arr  # (3, J) t, tau, qd of each joint's first finite sample (NaN: none)
+    last: Arr  # (3, J) and of its last
+    energy: Arr  # (J,) trapezoid integral of tau^2 between the finite samples
+    pos: Arr  # (J,) positive work
+    neg: Arr  # (J,) negative work
+    peak: Arr  # (4, J) max |tau|, max |qd|, max |P|, max P (-inf: none)
+    low: Arr  # (J,) min P (inf: none)
+
+
+def stats_chunk(t: Arr, tau: Arr, qd: Arr) -> StatsChunk:
+    """Reduce samples ``t`` (n,), ``tau``/``qd`` (n, J) for :func:`whole_stats`."""
+    t = np.asarray(t, dtype=float)
+    tau, qd = (np.asarray(x, dtype=float).reshape(t.size, -1) for x in (tau, qd))
+    n_j = tau.shape[1]
+    first, last = np.full((3, n_j), np.nan), np.full((3, n_j), np.nan)
+    energy, pos, neg = np.zeros(n_j), np.zeros(n_j), np.zeros(n_j)
+    peak, low = np.full((4, n_j), -np.inf), np.full(n_j, np.inf)
+    for j in range(n_j):
+        ok = np.isfinite(t) & np.isfinite(tau[:, j]) & np.isfinite(qd[:, j])
+        ts, x, v = t[ok], tau[ok, j], qd[ok, j]
+        if ts.size == 0:
+            continue
+        first[:, j], last[:, j] = (ts[0], x[0], v[0]), (ts[-1], x[-1], v[-1])
+        p, dt = x * v, np.diff(ts)
+        sq = x**2
+        energy[j] = np.sum(0.5 * (sq[1:] + sq[:-1]) * dt)
+        w = interval_work(p[:-1], p[1:], dt)
+        pos[j], neg[j] = w[0].sum(), w[1].sum()
+        peak[:, j] = np.abs(x).max(), np.abs(v).max(), np.abs(p).max(), p.max()
+        low[j] = p.min()
+    return StatsChunk(first, last, energy, pos, neg, peak, low)
+
+
+def whole_stats(chunks: Sequence[StatsChunk], t: Arr, tau: Arr, qd: Arr) -> list[JointStats]:
+    """Per joint, ``joint_stats`` over the samples of consecutive ``chunks``; ``t`` (n,) and
+    ``tau``/``qd`` (n, J) are those samples (for the percentiles), NaN included.
+    """
+    if not chunks:
+        raise SizingError("no samples for statistics")
+    first = np.stack([c.first for c in chunks])  # (C, 3, J)
+    last = np.stack([c.last for c in chunks])
+    peak = np.max([c.peak for c in chunks], axis=0)
+    low = np.min([c.low for c in chunks], axis=0)
+    out = []
+    for j in range(first.shape[2]):
+        k = np.flatnonzero(np.isfinite(first[:, 0, j]))  # chunks with finite samples
+        if k.size == 0:
+            nan = float("nan")
+            out.append(JointStats(*([nan] * 14), duration=0.0))
+            continue
+        a, b = last[k[:-1], :, j], first[k[1:], :, j]  # the joining intervals
+        dt = b[:, 0] - a[:, 0]
+        lead_pos, lead_neg = interval_work(a[:, 1] * a[:, 2], b[:, 1] * b[:, 2], dt)
+        energy = sum(chunks[i].energy[j] for i in k) + np.sum(0.5 * (a[:, 1]**2 + b[:, 1]**2) * dt)
+        pos_w = float(sum(chunks[i].pos[j] for i in k) + lead_pos.sum())
+        neg_w = float(sum(chunks[i].neg[j] for i in k) + lead_neg.sum())
+        span = float(last[k[-1], 0, j] - first[k[0], 0, j])
+        x, v = np.abs(tau[:, j]), np.abs(qd[:, j])
+        ok = np.isfinite(t) & np.isfinite(x) & np.isfinite(v)
+        p95_t, p99_t = np.percentile(x[ok], [95, 99])
+        p95_v, p99_v = np.percentile(v[ok], [95, 99])
+        rms = np.sqrt(energy / span) if span > 0 else abs(first[k[0], 1, j])
+        out.append(JointStats(
+            peak_torque=float(peak[0, j]),
+            rms_torque=float(rms),
+            peak_speed=float(peak[1, j]),
+            peak_power=float(peak[2, j]),
+            peak_positive_power=float(max(peak[3, j], 0.0)),
+            peak_negative_power=float(min(low[j], 0.0)),
+            mean_positive_power=pos_w / span if span > 0 else 0.0,
+            mean_negative_power=neg_w / span if span > 0 else 0.0,
+            positive_work=pos_w,
+            negative_work=neg_w,
+            p95_torque=float(p95_t),
+            p99_torque=float(p99_t),
+            p95_speed=float(p95_v),
+            p99_speed=float(p99_v),
+            duration=span,
+        ))  # fmt: skip
+    return out
