@@ -23,7 +23,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from exo_dynamics.model import COORDINATES, JOINTS  # noqa: E402
+from exo_core.names import COORDINATES, JOINTS  # noqa: E402
 from exo_pipeline.live_steps import SizingStep  # noqa: E402
 from exo_sizing.actuator_sizing import load_actuators  # noqa: E402
 from exo_sizing.report import DEFAULT_ACTUATORS  # noqa: E402

@@ -99,7 +99,7 @@ def build_trial(folder: Path, tiles: int, out: Path) -> dict[str, Any]:
         f, m = load.force, np.cross(load.point, load.force) + load.torque
         per_plate[osm.PLATE_OF_FOOT[foot]] = np.hstack([f @ osm.OSIM_TO_WORLD.T,
                                                         m @ osm.OSIM_TO_WORLD.T])
-    from exo_dynamics.model import COORDINATES
+    from exo_core.names import COORDINATES
 
     bag = out / "trial_bag"
     shutil.rmtree(bag, ignore_errors=True)

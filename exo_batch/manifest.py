@@ -22,11 +22,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from exo_core.errors import ConfigError
+
 SUBJECT_COLUMNS = ("mass", "height", "table")  # CSV columns read as subject overrides
 _RESERVED = {"bag", "config", "id", *SUBJECT_COLUMNS}
 
 
-class ManifestError(ValueError):
+class ManifestError(ConfigError):
     """The manifest cannot be read; the message says what to fix."""
 
 

@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from exo_dynamics.model import COORDINATES
+from exo_core.names import COORDINATES
 from exo_sensors import gait_events as ge
 
 LEG_SUFFIX = {"right": "r", "left": "l"}

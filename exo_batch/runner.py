@@ -25,12 +25,13 @@ from typing import Any
 from exo_batch import table
 from exo_batch.manifest import TrialSpec, fingerprint
 from exo_batch.trial_job import read_result, record_failure, run_trial
+from exo_core.errors import ExoError
 
 LOOPBACK = "127.0.0.1"
 LOCK = ".exo-batch.lock"
 
 
-class BatchError(RuntimeError):
+class BatchError(ExoError, RuntimeError):
     """The batch cannot start (the message says why)."""
 
 

@@ -19,9 +19,10 @@ from pathlib import Path
 from typing import Any
 
 from exo_batch.manifest import TrialSpec
+from exo_core.errors import ExoError
 
 RESULT = "result.json"
-EXPECTED_ERRORS = (ValueError, OSError, RuntimeError)  # bad bag, bad config, missing files
+EXPECTED_ERRORS = (ExoError, OSError)  # bad bag, bad config, missing files; others are bugs
 
 
 def trial_dir(out: str | Path, tid: str) -> Path:

@@ -21,7 +21,7 @@ from exo_msgs_py import topics
 from exo_sensors.calibration import Calibration, CalibrationError, SensorSeries, calibrate
 from exo_sensors.imu_model import SEGMENT_JOINT, Mount, default_mounts
 
-IMU = "sensor_msgs/msg/Imu"
+IMU = topics.IMU_MSG
 REAL_IMU_TIMING = {"heel_strike_delay": 0.028, "toe_off_lead": 0.034}
 """Contact timing of the foot-kinematics events on real IMU walks: the mean event errors
 against the belts of CapacitiveSensingDataset subjects 01-03 (the development set)."""

@@ -17,7 +17,7 @@ from exo_batch import cli as batch_cli
 from exo_cli import args as cli_args
 from exo_cli import parsers as cli_parsers
 from exo_cli import seeds_cmd
-from exo_core.errors import BagError, ProcessError
+from exo_core.errors import ExoError
 from exo_ros import commands as live_cmd
 
 if TYPE_CHECKING:
@@ -32,7 +32,7 @@ def truth_rmse(bag: str | Path, res: Result) -> dict[str, float] | None:
     """RMS torque error per joint against ``/truth/joint_torques`` when the bag has it."""
     import numpy as np
 
-    from exo_dynamics.model import COORDINATES, JOINTS
+    from exo_core.names import COORDINATES, JOINTS
     from exo_io.bagio import read_bag
     from exo_msgs_py import topics
 
@@ -206,7 +206,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args))
-    except (BagError, ProcessError, ValueError) as exc:  # every other error is a ValueError
+    except ExoError as exc:  # the input's or the user's; anything else is a bug: traceback
         print(f"exo {args.command}: error: {exc}", file=sys.stderr)
         return 2
 

@@ -14,7 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from exo_dynamics.model import JOINTS
+from exo_core.errors import BagError
+from exo_core.names import JOINTS
 from exo_io.bagio import bag_topics, read_bag
 from exo_io.config import load_config
 from exo_msgs_py import topics
@@ -34,7 +35,7 @@ from exo_sizing.report import (
     write_report,
 )
 
-TRUTH_ESTIMATE = "/truth/joint_state_estimate"
+TRUTH_ESTIMATE = topics.TRUTH_ESTIMATE
 
 
 def _joint_series(bag: Path, topic: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
@@ -110,7 +111,7 @@ def size_bag(bag: str | Path, config: str | Path, settings: SizingSettings,
     topic = topics.TRUTH_JOINT_TORQUES if truth else topics.JOINT_TORQUES
     if truth or topic in tops:
         if topic not in tops:
-            raise ValueError(f"{bag} has no {topic}")
+            raise BagError(f"{bag} has no {topic}")
         t, tau, qd, unset = _joint_series(bag, topic)
         acc_topic = TRUTH_ESTIMATE if truth else topics.JOINT_STATE_ESTIMATE
         qdd, acc_note = _accelerations(bag, acc_topic, t, qd)

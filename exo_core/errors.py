@@ -1,11 +1,28 @@
-"""The errors ``exo`` reports as one line that are not ``ValueError``s, in a module with no
-imports, so that the command line can name them before it loads any heavy module.
+"""The errors ``exo`` reports to a user as one line (exit status 2), all under
+:class:`ExoError`; anything else that escapes is a bug and shows its traceback. No imports,
+so the command line can name them before it loads a heavy module.
 """
 
 
-class BagError(RuntimeError):
-    """Raised when a bag cannot be opened, read or written; the message says why."""
+class ExoError(Exception):
+    """Base of every error that is the input's or the user's, not the code's."""
 
 
-class ProcessError(RuntimeError):
-    """Raised when a bag cannot be processed at all (the message says why)."""
+class ConfigError(ExoError, ValueError):
+    """A configuration problem: a YAML file, a section, a key, a value or a ROS parameter."""
+
+
+class UsageError(ExoError, ValueError):
+    """A command-line argument that names something that is not there."""
+
+
+class InputError(ExoError, ValueError):
+    """Data that cannot be used: a sample, a message, a file's content."""
+
+
+class BagError(ExoError, RuntimeError):
+    """A bag that cannot be opened, read or written; the message says why."""
+
+
+class ProcessError(ExoError, RuntimeError):
+    """A bag that cannot be processed at all (the message says why)."""

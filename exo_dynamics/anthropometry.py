@@ -21,10 +21,12 @@ import math
 from dataclasses import dataclass, field, replace
 from typing import Any
 
+from exo_core.errors import ExoError
+
 SEGMENTS = ("hat", "thigh", "shank", "foot")
 
 
-class AnthropometryError(ValueError):
+class AnthropometryError(ExoError, ValueError):
     """Raised for an unknown table, segment or an invalid override."""
 
 

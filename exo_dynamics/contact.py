@@ -10,10 +10,12 @@ from functools import cached_property
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from exo_core.errors import ConfigError
+
 FOOT_CHOICES = ("auto", "foot_r", "foot_l", "seat")
 
 
-class PlateConfigError(ValueError):
+class PlateConfigError(ConfigError):
     """Raised for a force plate whose configuration is missing or invalid."""
 
 

@@ -61,8 +61,10 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from exo_core.errors import ExoError
+from exo_core.names import BASE, FEET
 from exo_dynamics.contact import FootLoad
-from exo_dynamics.model import BASE, FEET, Biped
+from exo_dynamics.model import Biped
 
 _K1 = float(np.exp(4.0 / 9.0))
 _K2 = _K1 * float(np.exp(-16.0 / 9.0)) / 2.0
@@ -72,7 +74,7 @@ TIMING_STD = 0.02  # s: heel-strike / toe-off timing error of kinematic event de
 COP_STD = 0.02  # m: relative placement of the two nominal COPs in double support
 
 
-class GroundReactionError(ValueError):
+class GroundReactionError(ExoError, ValueError):
     """Raised when the inputs cannot give a ground reaction (e.g. no contact information)."""
 
 

@@ -9,8 +9,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from exo_core.names import FEET
 from exo_dynamics.contact import GroundLoad, Plate, assign_foot, plate_load
-from exo_dynamics.model import FEET, Biped
+from exo_dynamics.model import Biped
 
 
 @dataclass(frozen=True)

@@ -9,17 +9,15 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from exo_core.errors import ExoError
+from exo_core.names import COORDINATES
 from exo_dynamics.anthropometry import Subject
 from exo_dynamics.urdf import subject_urdf
 
-BASE = ("pelvis_x", "pelvis_z", "pelvis_tilt")
-JOINTS = ("hip_r", "knee_r", "ankle_r", "hip_l", "knee_l", "ankle_l")
-COORDINATES = BASE + JOINTS
-FEET = ("foot_r", "foot_l")
 FOOT_FRAMES = ("heel", "toe", "sole")
 
 
-class ModelError(ValueError):
+class ModelError(ExoError, ValueError):
     """Raised when a URDF does not describe the expected planar biped."""
 
 

@@ -13,16 +13,13 @@ from typing import Any
 
 import yaml
 
+from exo_core.errors import ConfigError
 from exo_dynamics.anthropometry import AnthropometryError, Subject, make_subject
 from exo_dynamics.contact import Plate, PlateConfigError
 from exo_dynamics.model import Biped, ModelError, build_biped, load_biped
 from exo_sensors.joint_filter import FilterConfigError, FilterSettings
 
 _TOP_KEYS = {"subject", "forceplates", "kinematics", "grf", "sensors", "markers"}
-
-
-class ConfigError(ValueError):
-    """Raised for a configuration that cannot be used; the message says what to fix."""
 
 
 @dataclass(frozen=True)
@@ -61,27 +58,29 @@ class GrfSettings:
     def __post_init__(self) -> None:
         """Validate ``source``, ``split``, ``cop`` and ``lowpass_hz``."""
         if self.implausible not in ("warn", "reject"):
-            raise TypeError(f"grf: implausible {self.implausible!r} (warn | reject)")
+            raise ConfigError(f"grf: implausible {self.implausible!r} (warn | reject)")
         if self.cop not in ("moment", "rolling"):
-            raise TypeError(f"grf: cop {self.cop!r} (moment | rolling)")
+            raise ConfigError(f"grf: cop {self.cop!r} (moment | rolling)")
         if self.fore_aft not in ("dynamics", "toward_com"):
-            raise TypeError(f"grf: fore_aft {self.fore_aft!r} (dynamics | toward_com)")
+            raise ConfigError(f"grf: fore_aft {self.fore_aft!r} (dynamics | toward_com)")
         if not isinstance(self.lowpass_hz, int | float) or not 0.0 <= self.lowpass_hz <= 100.0:
-            raise TypeError(f"grf: lowpass_hz {self.lowpass_hz!r}: a number in 0-100 Hz (0 = off)")
+            raise ConfigError(
+                f"grf: lowpass_hz {self.lowpass_hz!r}: a number in 0-100 Hz (0 = off)"
+            )
         splits = ("ren", "ren_vertical", "vpp")
         if self.source not in ("plates", "estimated") or self.split not in splits:
-            raise TypeError(
+            raise ConfigError(
                 f"grf: source {self.source!r} (plates | estimated), "
                 f"split {self.split!r} (ren | ren_vertical | vpp)"
             )
         if not 0.0 <= self.heel_strike_delay <= 0.1:
-            raise TypeError(f"grf: heel_strike_delay {self.heel_strike_delay} s not in 0-0.1")
+            raise ConfigError(f"grf: heel_strike_delay {self.heel_strike_delay} s not in 0-0.1")
         if not 0.0 <= self.toe_off_lead <= 0.1:
-            raise TypeError(f"grf: toe_off_lead {self.toe_off_lead} s not in 0-0.1")
+            raise ConfigError(f"grf: toe_off_lead {self.toe_off_lead} s not in 0-0.1")
         for name in ("cop_std", "fore_aft_std", "vertical_std"):
             val = getattr(self, name)
             if not isinstance(val, int | float) or not 0.0 <= val <= 1.0:
-                raise TypeError(f"grf: {name} {val!r}: a number in 0-1 (0 = off)")
+                raise ConfigError(f"grf: {name} {val!r}: a number in 0-1 (0 = off)")
 
 
 @dataclass(frozen=True)

@@ -18,6 +18,8 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from pydantic.fields import FieldInfo
 
+from exo_core.errors import ConfigError
+
 MAX_BYTES = 1_000_000
 """A config file larger than this is refused (the commented examples are about 5 kB)."""
 MAX_ALIASES = 100
@@ -33,7 +35,7 @@ Vec3 = tuple[LabCoordinate, LabCoordinate, LabCoordinate]
 Rpy = tuple[Angle, Angle, Angle]
 
 
-class ConfigSchemaError(ValueError):
+class ConfigSchemaError(ConfigError):
     """A config that does not fit the schema; one line per problem, ``key.path: what``."""
 
 

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from exo_core.errors import ExoError
 from exo_io.bagio import open_writer
 from exo_msgs_py import topics
 
@@ -37,12 +38,12 @@ SENSOR_SEGMENTS = {
 }
 """OpenSim body of a sensor column (``<body>_imu...``) -> contract segment."""
 
-IMU = "sensor_msgs/msg/Imu"
-WRENCH = "geometry_msgs/msg/WrenchStamped"
+IMU = topics.IMU_MSG
+WRENCH = topics.WRENCH_MSG
 _NOT_GIVEN = np.array([-1.0] + [0.0] * 8)
 
 
-class OpenSenseError(ValueError):
+class OpenSenseError(ExoError, ValueError):
     """Raised for a file that cannot be read as OpenSense / OpenSim data."""
 
 

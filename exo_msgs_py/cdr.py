@@ -16,12 +16,14 @@ from typing import Any
 
 import numpy as np
 
+from exo_core.errors import ExoError
+
 _LE = b"\x00\x01\x00\x00"  # CDR_LE encapsulation
 _U32 = struct.Struct("<I")
 _STAMP = struct.Struct("<iI")
 
 
-class CdrError(ValueError):
+class CdrError(ExoError, ValueError):
     """Raised for bytes that are not the expected little-endian CDR message."""
 
 

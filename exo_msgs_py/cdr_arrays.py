@@ -23,6 +23,8 @@ from typing import Any
 
 import numpy as np
 
+from exo_core.errors import ExoError
+
 MAX_TEMPLATES = 16  # layouts tried per record length; past that, records go to rosbags
 _LE = b"\x00\x01"  # CDR little-endian encapsulation (the only one decoded here)
 _SIZE = {"bool": 1, "byte": 1, "char": 1, "int8": 1, "uint8": 1, "int16": 2, "uint16": 2,
@@ -33,7 +35,7 @@ _DTYPE = {"bool": "|b1", "byte": "|u1", "char": "|u1", "int8": "|i1", "uint8": "
 _BASE, _NAME, _ARRAY, _SEQUENCE = 1, 2, 3, 4
 
 
-class LayoutError(ValueError):
+class LayoutError(ExoError, ValueError):
     """A record does not parse as its message type (runs past its end, bad string)."""
 
 

@@ -5,9 +5,12 @@ reads ``FASTRTPS_DEFAULT_PROFILES_FILE`` once, when the first participant is cre
 setting it later has no effect (and :func:`configure_loopback` then raises).
 """
 
+
 import os
 import sys
 from pathlib import Path
+
+from exo_core.errors import ConfigError
 
 PROFILE_ENV = "FASTRTPS_DEFAULT_PROFILES_FILE"
 RANGE_ENV = "ROS_AUTOMATIC_DISCOVERY_RANGE"
@@ -19,7 +22,7 @@ SHM_PROFILE = _BUNDLED.with_name("fastdds_localhost_shm.xml")
 """The loopback profile plus shared memory (host-only too): for live runs at high rates."""
 
 
-class DdsConfigError(RuntimeError):
+class DdsConfigError(ConfigError):
     """The DDS environment cannot be set up as asked."""
 
 

@@ -1,6 +1,10 @@
-"""Every topic name and joint name of the exo topic contract, in one place."""
+"""Every topic name and message type of the exo topic contract, in one place (joint and
+leg names come from :mod:`exo_core.names`).
+"""
 
 from typing import Final
+
+from exo_core.names import BASE, COORDINATES, JOINTS, LEGS  # noqa: F401  (re-exported)
 
 # Inputs.
 IMU_PREFIX: Final = "/imu/"
@@ -16,31 +20,39 @@ GAIT_PHASE: Final = "/exo/gait_phase"
 GAIT_EVENTS: Final = "/exo/gait_events"
 ACTUATOR_SIZING: Final = "/exo/actuator_sizing"
 DIAGNOSTICS: Final = "/diagnostics"
+JOINT_TORQUE_UNCERTAINTY: Final = "/exo/joint_torque_uncertainty"
+GROUND_REACTION: Final = "/exo/ground_reaction/{foot}"
+"""Estimated ground reaction of one foot (``.format(foot="foot_r")``)."""
 
 # Ground truth in synthetic bags, and simulated time.
 TRUTH_JOINT_STATES: Final = "/truth/joint_states"
 TRUTH_JOINT_TORQUES: Final = "/truth/joint_torques"
+TRUTH_ESTIMATE: Final = "/truth/joint_state_estimate"
+TRUTH_GAIT_PHASE: Final = "/truth/gait_phase"
 CLOCK: Final = "/clock"
 
 # Joint and segment names.
-JOINTS: Final = ("hip_r", "knee_r", "ankle_r", "hip_l", "knee_l", "ankle_l")
-"""Actuated sagittal joints, in the order every per-joint array uses."""
-BASE: Final = ("pelvis_x", "pelvis_z", "pelvis_tilt")
-"""Planar floating-base coordinates (m, m, rad)."""
-ALL_COORDINATES: Final = BASE + JOINTS
+ALL_COORDINATES: Final = COORDINATES
 """Generalized coordinates of the planar model: base first, then joints."""
 IMU_SEGMENTS: Final = ("pelvis", "thigh_r", "shank_r", "foot_r", "thigh_l", "shank_l", "foot_l")
 """Segments that may carry an IMU (topic ``/imu/<segment>``)."""
-LEGS: Final = ("right", "left")
-"""Leg names used in GaitPhase.leg and GaitEvent.leg."""
 
 # Message type names (rosbags / rosbag2 spelling).
+IMU_MSG: Final = "sensor_msgs/msg/Imu"
+JOINT_STATE_MSG: Final = "sensor_msgs/msg/JointState"
+WRENCH_MSG: Final = "geometry_msgs/msg/WrenchStamped"
+POINT_MSG: Final = "geometry_msgs/msg/Point"
+MARKER_SET_MSG: Final = "exo_msgs/msg/MarkerSet"
+ESTIMATE_MSG: Final = "exo_msgs/msg/JointStateEstimate"
+GAIT_PHASE_MSG: Final = "exo_msgs/msg/GaitPhase"
+GAIT_EVENT_MSG: Final = "exo_msgs/msg/GaitEvent"
+SIZING_MSG: Final = "exo_msgs/msg/ActuatorSizing"
 MSG_TYPES: Final = {
-    "MarkerSet": "exo_msgs/msg/MarkerSet",
-    "JointStateEstimate": "exo_msgs/msg/JointStateEstimate",
-    "GaitPhase": "exo_msgs/msg/GaitPhase",
-    "GaitEvent": "exo_msgs/msg/GaitEvent",
-    "ActuatorSizing": "exo_msgs/msg/ActuatorSizing",
+    "MarkerSet": MARKER_SET_MSG,
+    "JointStateEstimate": ESTIMATE_MSG,
+    "GaitPhase": GAIT_PHASE_MSG,
+    "GaitEvent": GAIT_EVENT_MSG,
+    "ActuatorSizing": SIZING_MSG,
 }
 
 

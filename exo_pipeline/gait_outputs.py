@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from exo_core.names import FOOT_OF_LEG
 from exo_dynamics.model import Biped
 from exo_msgs_py import topics
 from exo_msgs_py.convert import fill_stamp, sec_to_ns
@@ -24,9 +25,9 @@ from exo_sensors import gait_events as ge
 from exo_sensors import gait_phase as gp
 from exo_sensors import sit_to_stand as ss
 
-GAIT_EVENT = "exo_msgs/msg/GaitEvent"
-GAIT_PHASE = "exo_msgs/msg/GaitPhase"
-_FOOT = {"right": "foot_r", "left": "foot_l"}
+GAIT_EVENT = topics.GAIT_EVENT_MSG
+GAIT_PHASE = topics.GAIT_PHASE_MSG
+_FOOT = FOOT_OF_LEG
 _SIDE = {"right": ("r", "l", 3), "left": ("l", "r", 6)}
 
 

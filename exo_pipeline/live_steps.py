@@ -32,7 +32,8 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from exo_dynamics.model import COORDINATES, JOINTS, Biped
+from exo_core.names import COORDINATES, FOOT_OF_LEG, JOINTS
+from exo_dynamics.model import Biped
 from exo_pipeline.gait_outputs import KinematicEventStep
 from exo_sensors import gait_events as ge
 from exo_sensors import gait_phase as gp
@@ -53,7 +54,7 @@ from exo_sizing.streaming import (
     whole_stats,
 )
 
-FOOT = {"right": "foot_r", "left": "foot_l"}
+FOOT = FOOT_OF_LEG
 _JOINT_IDX = [COORDINATES.index(j) for j in JOINTS]
 
 

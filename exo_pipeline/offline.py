@@ -14,9 +14,9 @@ import numpy as np
 from tqdm import tqdm
 
 from exo_core.errors import ProcessError
+from exo_core.names import BASE, COORDINATES, JOINTS
 from exo_dynamics.contact import GroundLoad
 from exo_dynamics.inverse_dynamics import InverseDynamics
-from exo_dynamics.model import BASE, COORDINATES, JOINTS
 from exo_io.bagio import (
     BagError,
     BagWriter,
@@ -47,9 +47,9 @@ from exo_pipeline.steps import (
 from exo_sensors.joint_filter import Estimate, butterworth_states
 from exo_sizing.report import write_result_sizing
 
-JOINT_STATE = "sensor_msgs/msg/JointState"
-ESTIMATE = "exo_msgs/msg/JointStateEstimate"
-WRENCH = "geometry_msgs/msg/WrenchStamped"
+JOINT_STATE = topics.JOINT_STATE_MSG
+ESTIMATE = topics.ESTIMATE_MSG
+WRENCH = topics.WRENCH_MSG
 TORQUE_NAMES = JOINTS + BASE  # joints first; pelvis entries are the residual forces/moment
 
 

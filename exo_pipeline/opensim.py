@@ -42,11 +42,14 @@ import numpy as np
 import pinocchio as pin
 from scipy.interpolate import CubicSpline
 
+from exo_core import names
+from exo_core.errors import ExoError
+from exo_core.names import COORDINATES, FEET
 from exo_dynamics import ground_reaction as gr
 from exo_dynamics.anthropometry import FootGeometry, Subject, make_subject
 from exo_dynamics.contact import Plate
 from exo_dynamics.inverse_dynamics import InverseDynamics, rnea_with_loads
-from exo_dynamics.model import COORDINATES, FEET, FOOT_FRAMES, Biped, build_biped
+from exo_dynamics.model import FOOT_FRAMES, Biped, build_biped
 from exo_dynamics.urdf import subject_urdf
 from exo_pipeline import wearable_torques
 from exo_sensors.joint_filter import butterworth_states
@@ -71,7 +74,7 @@ RIGHT_STANCE = (0.618, 1.410)  # s, SOURCE.md gait events (vertical force > 20 N
 WINDOW = (0.5, 2.0)  # s, comparison window clear of the filter edges
 
 
-class OpenSimError(ValueError):
+class OpenSimError(ExoError, ValueError):
     """Raised for an OpenSim file that cannot be read or lacks what the mapping needs."""
 
 
@@ -585,7 +588,7 @@ PHASES = ("all", "single", "double")
 CONTACT_SOURCES = ("plates", "kinematics")
 TOTALS = ("estimated", "measured", "lumbar")
 DS_TAUS = (0.0, 0.25, 0.5, 0.75, 1.0)
-GRAVITY = 9.81
+GRAVITY = names.GRAVITY
 
 
 def plate_intervals(

@@ -9,7 +9,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from exo_dynamics.model import COORDINATES
+from exo_core.names import COORDINATES
 from exo_sensors.imu_model import GRAVITY
 
 PEAK_BW = 5.0

@@ -17,8 +17,10 @@ from typing import Any
 
 import numpy as np
 
+from exo_core.errors import ConfigError, UsageError
+from exo_core.names import COORDINATES
 from exo_dynamics.anthropometry import Subject
-from exo_dynamics.model import COORDINATES, Biped
+from exo_dynamics.model import Biped
 from exo_io.bagio import read_bag
 from exo_msgs_py import topics
 from exo_pipeline.steps import InputStats, StampGuard
@@ -36,15 +38,15 @@ from exo_sensors.markers import (
 )
 from exo_sim.walk import TrialKinematics
 
-IMU = "sensor_msgs/msg/Imu"
-MARKER_SET = "exo_msgs/msg/MarkerSet"
+IMU = topics.IMU_MSG
+MARKER_SET = topics.MARKER_SET_MSG
 MOCAP4R2 = "mocap4r2_msgs/msg/Markers"
 SOURCES = ("joint_states", "imu", "markers")
 ESTIMATORS = ("ekf", "complementary", "accel_only")
 SMOOTHERS = ("none", "rts")
 
 
-class SensorConfigError(ValueError):
+class SensorConfigError(ConfigError):
     """Raised for an invalid ``sensors:`` or ``markers:`` section."""
 
 
@@ -434,7 +436,7 @@ def _marker_writer(w: Any, names: list[str], t: float, xyz: np.ndarray) -> Calla
         msg.names = list(names)
         pts = []
         for p in xyz:
-            pt = w.new("geometry_msgs/msg/Point")
+            pt = w.new(topics.POINT_MSG)
             pt.x, pt.y, pt.z = (float(v) for v in p)
             pts.append(pt)
         msg.positions = pts
@@ -452,7 +454,7 @@ def synth_sensors_from_args(args: Any) -> SynthSensors:
     )
     bad = [s for s in segs if s not in topics.IMU_SEGMENTS]
     if bad:
-        raise ValueError(f"--imu: unknown segments {bad}; known {list(topics.IMU_SEGMENTS)}")
+        raise UsageError(f"--imu: unknown segments {bad}; known {list(topics.IMU_SEGMENTS)}")
     return SynthSensors(
         imu_segments=segs,
         imu_rate=args.imu_rate,
@@ -478,7 +480,7 @@ def truth_errors(bag: Any, res: Any, skip: float = 0.0) -> dict[str, np.ndarray]
     whose stamps match a truth sample and are at least ``skip`` s after the first.
     """
     truth: dict[float, tuple[np.ndarray, ...]] = {}
-    for m in read_bag(bag, ["/truth/joint_state_estimate"]):
+    for m in read_bag(bag, [topics.TRUTH_ESTIMATE]):
         idx = [list(m.msg.name).index(c) for c in COORDINATES]
         msg = m.msg
         truth[round(m.stamp, 6)] = tuple(

@@ -6,6 +6,7 @@ Each input sample is either used or counted as rejected with a reason in :class:
 from __future__ import annotations
 
 import math
+import struct
 from bisect import bisect_left
 from collections import Counter, defaultdict
 from collections.abc import Mapping, Sequence
@@ -14,8 +15,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from exo_core.errors import ExoError
+from exo_core.names import COORDINATES
 from exo_dynamics.inverse_dynamics import InverseDynamics, TorqueResult
-from exo_dynamics.model import COORDINATES, Biped
+from exo_dynamics.model import Biped
 from exo_msgs_py import topics
 from exo_sensors.imu_model import GRAVITY
 from exo_sensors.joint_filter import (
@@ -40,6 +43,15 @@ def all_finite(*arrays: np.ndarray) -> bool:
     return all(np.count_nonzero(np.isfinite(a)) == np.size(a) for a in arrays)
 
 
+INPUT_ERRORS: tuple[type[BaseException], ...] = (ExoError, struct.error, UnicodeDecodeError)
+"""Exceptions that mean the sample was bad; anything else a handler raises is a bug."""
+
+
+def is_input_error(exc: BaseException) -> bool:
+    """Whether ``exc`` blames the input (counted as bad input) rather than the code."""
+    return isinstance(exc, INPUT_ERRORS)
+
+
 @dataclass
 class InputStats:
     """Per topic: samples received, used, and rejected by reason."""
@@ -48,6 +60,7 @@ class InputStats:
     used: Counter[str] = field(default_factory=Counter)
     rejected: defaultdict[str, Counter[str]] = field(default_factory=lambda: defaultdict(Counter))
     notes: Counter[str] = field(default_factory=Counter)  # values dropped inside used samples
+    internal: Counter[str] = field(default_factory=Counter)  # handler bugs, by exception type
 
     def reject(self, topic: str, reason: str, n: int = 1) -> None:
         """Count ``n`` samples of ``topic`` rejected for ``reason``."""
@@ -72,7 +85,11 @@ class InputStats:
             return  # the handler rejected it, then failed
         if self.used[topic] > used:
             self.used[topic] -= 1
-        self.reject(topic, f"error: {type(exc).__name__}")
+        if is_input_error(exc):
+            self.reject(topic, f"error: {type(exc).__name__}")
+        else:
+            self.internal[type(exc).__name__] += 1
+            self.reject(topic, f"internal error: {type(exc).__name__}")
 
     def topics(self) -> list[str]:
         """Every topic seen."""

@@ -28,8 +28,11 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from exo_core.names import BASE, COORDINATES, FEET, FOOT_OF_LEG, JOINTS
 from exo_dynamics import ground_reaction as gr
-from exo_dynamics.model import BASE, COORDINATES, FEET, JOINTS, Biped
+from exo_dynamics.model import Biped
+from exo_io.config import GrfSettings
+from exo_msgs_py import topics
 from exo_pipeline.gait_outputs import KinematicEventStep, kinematic_events
 from exo_sensors import gait_events as ge
 from exo_sensors.imu_model import GRAVITY
@@ -42,16 +45,16 @@ RULE_NAMES = {
     "ren_vertical": "by Ren et al. (2008) vertical STA on the whole force",
     "vpp": "by a smoothstep share with forces toward the centre of mass (vpp)",
 }
-UNCERTAINTY_TOPIC = "/exo/joint_torque_uncertainty"
-GRF_TOPIC = "/exo/ground_reaction/{foot}"
-_JOINT_STATE = "sensor_msgs/msg/JointState"
-_WRENCH = "geometry_msgs/msg/WrenchStamped"
+UNCERTAINTY_TOPIC = topics.JOINT_TORQUE_UNCERTAINTY
+GRF_TOPIC = topics.GROUND_REACTION
+_JOINT_STATE = topics.JOINT_STATE_MSG
+_WRENCH = topics.WRENCH_MSG
 _TORQUE_NAMES = JOINTS + BASE
-_FOOT = {"right": "foot_r", "left": "foot_l"}
+_FOOT = FOOT_OF_LEG
 # s: foot-kinematics heel strikes come this much before the foot lands. Calibrated on OpenSim's
 # subject01 walk against its plates (17, 28 and 23 ms early: mean 23 ms); the synthetic walks,
 # which it was not fitted to, show 18-25 ms (tests/exo_pipeline/test_wearable_torques.py).
-HS_DELAY = 0.023
+HS_DELAY = GrfSettings.heel_strike_delay  # the one default: exo_io.config
 
 
 @dataclass

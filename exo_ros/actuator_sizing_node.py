@@ -31,6 +31,7 @@ from typing import Any
 from exo_msgs.msg import ActuatorSizing
 from rclpy.parameter import Parameter
 
+from exo_core.errors import ConfigError
 from exo_dynamics.inverse_dynamics import TorqueResult
 from exo_msgs_py import topics
 from exo_pipeline.live_steps import (
@@ -40,6 +41,7 @@ from exo_pipeline.live_steps import (
     sizing_fields,
     sizing_worker,
 )
+from exo_pipeline.steps import is_input_error
 from exo_ros.base import ExoNode
 from exo_ros.diagnostics import OK, WARN
 from exo_ros.gait_phase_node import FRAMES, _time
@@ -77,7 +79,7 @@ class ActuatorSizingNode(ExoNode):
             "so it yields the cores to the torque path",
         )
         if not 0 <= nice <= 19:
-            raise ValueError(f"worker_nice must be 0-19, got {nice}")
+            raise ConfigError(f"worker_nice must be 0-19, got {nice}")
         self.settings = load_actuators(Path(path))
         self.last_result: dict[str, Any] | None = None
         self.published = 0
@@ -123,6 +125,8 @@ class ActuatorSizingNode(ExoNode):
         except Exception as exc:  # bad input is counted, never fatal
             self.errors += 1
             self.stats.notes[f"sizing step failed: {type(exc).__name__}"] += 1
+            if not is_input_error(exc):
+                self.internal_error(exc, "in the sizing step")
             return
         if done is not None:
             end, res = done

@@ -9,6 +9,8 @@ implements :meth:`ExoNode.health` for the filter-health part of its diagnostics.
 from __future__ import annotations
 
 import time
+import traceback
+from collections import Counter
 from collections.abc import Mapping
 from typing import Any
 
@@ -28,11 +30,13 @@ from rclpy.qos import (
 from exo_io import config_schema
 from exo_io.config import PipelineConfig, parse_config
 from exo_msgs_py import topics
-from exo_pipeline.steps import InputStats
+from exo_pipeline.steps import InputStats, is_input_error
 from exo_ros import gc_pauses, params
 from exo_ros.diagnostics import InputMonitor, status
 from exo_ros.sequence import SequenceGaps, with_message_info
 
+TRACEBACK_PERIOD = 10.0
+"""Seconds between two logged tracebacks of the same exception type in one node."""
 LOST = "lost in transport (DDS message_lost)"
 LOST_NOTED = "DDS message_lost reports (counted as sequence gaps)"
 _TYPES = {
@@ -123,6 +127,8 @@ class ExoNode(Node):
             self.param("output_qos_depth", 100, "keep-last depth of reliable outputs")
         )
         self.stats = InputStats()
+        self._traceback_at: dict[str, float] = {}
+        self._traceback_hidden: Counter[str] = Counter()
         self._warned = self.stats.snapshot()
         self.monitor = InputMonitor(self.stats, expected_inputs)
         period = self.param("diagnostics_period", 1.0, "seconds between /diagnostics reports")
@@ -181,6 +187,32 @@ class ExoNode(Node):
         )
         return sub
 
+    def failed(self, topic: str, exc: BaseException, before: tuple[int, int, int]) -> None:
+        """A callback's handling of one ``topic`` sample raised ``exc``: the sample is counted
+        rejected (bad input, or an internal error: :meth:`InputStats.error`), and a bug is
+        logged with its traceback (see :meth:`internal_error`). The node keeps running.
+        """
+        self.stats.error(topic, exc, before)
+        if not is_input_error(exc):
+            self.internal_error(exc, f"handling a {topic} sample")
+
+    def internal_error(self, exc: BaseException, where: str) -> bool:
+        """Log a bug's traceback, at most once per ``TRACEBACK_PERIOD`` per exception type
+        (counting the ones not shown); the node keeps running. Returns whether it logged.
+        """
+        kind = type(exc).__name__
+        now = time.monotonic()
+        last = self._traceback_at.get(kind)
+        self._traceback_hidden[kind] += 1
+        if last is not None and now - last < TRACEBACK_PERIOD:
+            return False
+        self._traceback_at[kind] = now
+        hidden = self._traceback_hidden.pop(kind) - 1
+        more = f" ({hidden} more since the last one)" if hidden else ""
+        tb = "".join(traceback.format_exception(exc)).rstrip()
+        self.get_logger().error(f"internal error {where}{more}:\n{tb}")
+        return True
+
     def _lost(self, topic: str, n: int, writers: int) -> None:
         if n <= 0:
             return
@@ -214,7 +246,8 @@ class ExoNode(Node):
         (segment restarts, values dropped, plausibility counts), for shutdown.
         """
         notes = [f"  note: {k} ({n}x)" for k, n in self.stats.notes.items()]
-        return "\n".join([f"{self.get_name()}:", *self.stats.table(), *notes])
+        bugs = [f"  internal error: {k} ({n}x)" for k, n in self.stats.internal.items()]
+        return "\n".join([f"{self.get_name()}:", *self.stats.table(), *notes, *bugs])
 
     def publish_diagnostics(self) -> DiagnosticArray:
         """Publish (and return) this node's inputs and health statuses; warn on the console
@@ -225,6 +258,10 @@ class ExoNode(Node):
         h_level, h_message, h_values = self.health()
         if gc_pauses.PROCESS.installed:
             h_values = [*h_values, *gc_pauses.PROCESS.values()]
+        if self.stats.internal:
+            bugs = ", ".join(f"{k}: {n}" for k, n in self.stats.internal.items())
+            h_level, h_message = 2, f"internal errors ({bugs}); see the log's tracebacks"
+            h_values = [*h_values, ("internal errors", bugs)]
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
         name = self.get_name()

@@ -16,7 +16,7 @@ import time
 from typing import Any
 
 from exo_cli import args as cli_args
-from exo_core.errors import BagError
+from exo_core.errors import ExoError, UsageError
 
 
 def _network(args: argparse.Namespace) -> None:
@@ -63,7 +63,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     known = [name for name, _, _ in NODES]
     unknown = sorted(set(only or ()) - set(known))
     if unknown:
-        raise ValueError(f"--nodes: unknown {', '.join(unknown)}; choose from {', '.join(known)}")
+        raise UsageError(f"--nodes: unknown {', '.join(unknown)}; choose from {', '.join(known)}")
     return run(
         config,
         _ros_args(args.ros_args),
@@ -86,7 +86,7 @@ def cmd_play(args: argparse.Namespace) -> int:
         have = bag_topics(args.bag)
         missing = sorted(set(args.topics) - set(have))
         if missing:
-            raise ValueError(
+            raise UsageError(
                 f"--topics: {', '.join(missing)} not in {args.bag} "
                 f"(it has {', '.join(sorted(have))})"
             )
@@ -205,7 +205,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.func(args))
-    except (BagError, ValueError) as exc:
+    except ExoError as exc:
         print(f"exo {args.command}: error: {exc}", file=sys.stderr)
         return 2
 

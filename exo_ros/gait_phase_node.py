@@ -59,11 +59,12 @@ class GaitPhaseNode(ExoNode):
 
     def on_frame(self, est: Estimate, out: TorqueResult, stamp: Any) -> None:
         """Step the detectors on one frame; publish its events and phase."""
+        before = self.stats.counts(FRAMES)
         self.stats.received[FRAMES] += 1
         try:
             g = self.gait.step(est.t, est.q, est.qd, out.loads)
         except Exception as exc:  # bad input is counted, never fatal
-            self.stats.reject(FRAMES, f"error: {type(exc).__name__}")
+            self.failed(FRAMES, exc, before)
             return
         self.stats.used[FRAMES] += 1
         self.last = g

@@ -30,8 +30,9 @@ from exo_msgs.msg import JointStateEstimate
 from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 
+from exo_core.errors import ConfigError, InputError
+from exo_core.names import COORDINATES, FEET
 from exo_dynamics.inverse_dynamics import InverseDynamics, TorqueResult
-from exo_dynamics.model import COORDINATES, FEET
 from exo_msgs_py import topics
 from exo_msgs_py.cdr import NamedArraysCdr
 from exo_pipeline.offline import TORQUE_NAMES, _upstream_estimate
@@ -42,6 +43,7 @@ from exo_pipeline.steps import (
     TorqueStep,
     all_finite,
     gate_applies,
+    is_input_error,
     plate_buffers,
 )
 from exo_pipeline.wearable_torques import GRF_TOPIC, UNCERTAINTY_TOPIC, EstimatedTorqueStep
@@ -65,7 +67,7 @@ def decode_wrench(raw: bytes) -> tuple[float, tuple[float, ...]]:
     geometry_msgs/WrenchStamped.
     """
     if raw[1] != 1:
-        raise ValueError("not little-endian CDR")
+        raise InputError("not little-endian CDR")
     sec, nsec, n = _HEAD.unpack_from(raw, 4)
     off = 16 + n  # 4 encapsulation + 8 stamp + 4 length + n (frame_id with its NUL)
     off += -(off - 4) % 8  # float64 alignment, relative to the CDR body
@@ -139,7 +141,7 @@ class InverseDynamicsNode(ExoNode):
             "hold_frames_max", 100, "frames held back at most (beyond, the oldest are handed on)"
         )
         if self.hold_after < 0 or self.hold_max < 0:
-            raise ValueError("hold_frames_after and hold_frames_max must be >= 0")
+            raise ConfigError("hold_frames_after and hold_frames_max must be >= 0")
         self._held: deque[tuple[Estimate, TorqueResult, Any]] = deque()
         self.frames_held = 0  # frames that waited at least once
         self._last_frame = time.monotonic()
@@ -171,7 +173,7 @@ class InverseDynamicsNode(ExoNode):
             f, m = msg.wrench.force, msg.wrench.torque
             self.plates[name].add(stamp_seconds(msg.header.stamp), (f.x, f.y, f.z), (m.x, m.y, m.z))
         except Exception as exc:  # bad input is counted, never fatal
-            self.stats.error(topic, exc, before)
+            self.failed(topic, exc, before)
             return
         self._last_plate_rx[name] = time.monotonic()
         self.drain()
@@ -185,7 +187,7 @@ class InverseDynamicsNode(ExoNode):
         try:
             self.plates[name].add_wrench(*decode_wrench(raw))
         except Exception as exc:  # bad input is counted, never fatal
-            self.stats.error(topic, exc, before)
+            self.failed(topic, exc, before)
             return
         self._last_plate_rx[name] = time.monotonic()
         self.drain()
@@ -198,7 +200,7 @@ class InverseDynamicsNode(ExoNode):
                 msg, stamp_seconds(msg.header.stamp), self.guard, self.stats, self.input_topic
             )
         except Exception as exc:  # bad input is counted, never fatal
-            self.stats.error(self.input_topic, exc, before)
+            self.failed(self.input_topic, exc, before)
             return
         if est is not None:
             self.pending.append((est, copy_stamp(msg.header.stamp)))
@@ -306,6 +308,8 @@ class InverseDynamicsNode(ExoNode):
             res, _ = self.estimated_step(est)
         except Exception as exc:  # a failing step is counted, never fatal
             self.stats.notes[f"estimated ground reaction failed: {type(exc).__name__}"] += 1
+            if not is_input_error(exc):
+                self.internal_error(exc, "in the plate-free ground reaction")
             return TorqueResult(np.full(len(COORDINATES), np.nan))
         std = JointState(
             name=list(TORQUE_NAMES),

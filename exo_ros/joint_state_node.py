@@ -33,7 +33,8 @@ from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Imu, JointState
 
-from exo_dynamics.model import COORDINATES
+from exo_core.errors import ConfigError
+from exo_core.names import COORDINATES
 from exo_msgs_py import topics
 from exo_msgs_py.cdr import CdrError, NamedArraysCdr, decode_joint_state
 from exo_pipeline.sensor_inputs import (
@@ -85,7 +86,7 @@ class JointStateNode(ExoNode):
             "monitored_qos_depth", 1000, "keep-last depth of the polled monitored IMU topics"
         )
         if poll < 0 or monitored_depth < 1:
-            raise ValueError("monitor_poll must be >= 0 and monitored_qos_depth >= 1")
+            raise ConfigError("monitor_poll must be >= 0 and monitored_qos_depth >= 1")
         self.imu_flush = self.param(
             "imu_flush", 0.02, "s after which an incomplete IMU step is fused without the rest"
         )
@@ -177,7 +178,7 @@ class JointStateNode(ExoNode):
                 return
             est = self._filter(t, z, self.joints.guard.resumed)
         except Exception as exc:  # bad input is counted, never fatal
-            self.stats.error(topics.JOINT_STATES_MEASURED, exc, before)
+            self.failed(topics.JOINT_STATES_MEASURED, exc, before)
             return
         self.publish(est, stamp)
 
@@ -212,7 +213,7 @@ class JointStateNode(ExoNode):
                 self.stats.notes[f"{topic}: frames with a coordinate occluded"] += 1
             est = self._filter(t, z, self.markers.guard.resumed)
         except Exception as exc:  # bad input is counted, never fatal
-            self.stats.error(topic, exc, before)
+            self.failed(topic, exc, before)
             return
         self.publish(est, copy_stamp(msg.header.stamp))
 
@@ -230,7 +231,7 @@ class JointStateNode(ExoNode):
                 return  # rejected (counted)
             _, _, reading = self.imus.samples.pop()
         except Exception as exc:  # bad input is counted, never fatal
-            self.stats.error(topic, exc, before)
+            self.failed(topic, exc, before)
             return
         p = self._pending
         tol = self.sensor_cfg.sync_tolerance

@@ -15,6 +15,7 @@ from collections.abc import Callable, Mapping
 from types import FrameType
 from typing import Any
 
+from exo_core.errors import ConfigError
 from exo_ros.actuator_sizing_node import ActuatorSizingNode
 from exo_ros.base import ExoNode
 from exo_ros.gait_phase_node import GaitPhaseNode
@@ -52,7 +53,7 @@ def make_executor(kind: str, context: Any) -> Any:
         from rclpy.executors import SingleThreadedExecutor
 
         return SingleThreadedExecutor(context=context)
-    raise ValueError(f"unknown executor {kind!r}; choose one of {EXECUTORS}")
+    raise ConfigError(f"unknown executor {kind!r}; choose one of {EXECUTORS}")
 
 
 def build_nodes(

@@ -18,13 +18,14 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from exo_core.errors import ExoError
 from exo_sensors.imu_model import GRAVITY
 
 LEG_SEGMENTS = ("thigh_r", "shank_r", "thigh_l", "shank_l")
 """Segments whose gyro sign rule (fast forward swing) holds."""
 
 
-class CalibrationError(ValueError):
+class CalibrationError(ExoError, ValueError):
     """Raised when the data cannot calibrate a sensor (no still window, no movement)."""
 
 

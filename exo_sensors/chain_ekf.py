@@ -31,7 +31,9 @@ import pinocchio as pin
 from filterpy.common import Q_continuous_white_noise
 from filterpy.kalman import ExtendedKalmanFilter
 
-from exo_dynamics.model import COORDINATES, Biped
+from exo_core.errors import ExoError
+from exo_core.names import COORDINATES
+from exo_dynamics.model import Biped
 from exo_sensors.imu_model import (
     SEGMENT_JOINT,
     ImuModel,
@@ -48,7 +50,7 @@ N = len(COORDINATES)
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
-class ChainFilterError(ValueError):
+class ChainFilterError(ExoError, ValueError):
     """Raised for invalid chain-filter settings or input."""
 
 

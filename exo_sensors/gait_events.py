@@ -42,6 +42,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from exo_core.names import LEGS  # noqa: F401  (ge.LEGS: the legs every detector loops over)
+
 HEEL_STRIKE = "heel_strike"
 FOOT_FLAT = "foot_flat"
 MID_STANCE = "mid_stance"
@@ -56,7 +58,6 @@ EVENTS = (
 SOURCE_FORCEPLATE = "forceplate"
 SOURCE_IMU = "imu"
 SOURCE_KINEMATICS = "kinematics"
-LEGS = ("right", "left")
 
 
 @dataclass(frozen=True)

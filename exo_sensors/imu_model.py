@@ -16,9 +16,11 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from exo_core import names
+from exo_core.errors import ExoError
 from exo_dynamics.model import Biped
 
-GRAVITY = 9.81
+GRAVITY = names.GRAVITY
 SEGMENT_JOINT = {
     "pelvis": "pelvis_tilt",
     "thigh_r": "hip_r",
@@ -33,7 +35,7 @@ SEGMENT_JOINT = {
 _LOCAL = pin.ReferenceFrame.LOCAL
 
 
-class ImuModelError(ValueError):
+class ImuModelError(ExoError, ValueError):
     """Raised for an unknown segment or an invalid mounting."""
 
 

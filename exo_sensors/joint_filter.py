@@ -16,10 +16,12 @@ from filterpy.kalman import KalmanFilter
 from scipy.interpolate import make_interp_spline
 from scipy.signal import butter, filtfilt
 
+from exo_core.errors import ConfigError
+
 METHODS = ("kalman", "rts", "butterworth")
 
 
-class FilterConfigError(ValueError):
+class FilterConfigError(ConfigError):
     """Raised for invalid filter settings."""
 
 

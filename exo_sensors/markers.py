@@ -32,6 +32,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.interpolate import CubicSpline
 
+from exo_core.errors import ExoError
 from exo_dynamics.model import Biped
 from exo_sensors.imu_model import SEGMENT_JOINT
 
@@ -46,7 +47,7 @@ HELEN_HAYES = (
 """The 16 markers of seed 002's Helen Hayes set."""
 
 
-class MarkerError(ValueError):
+class MarkerError(ExoError, ValueError):
     """Raised for an invalid marker map."""
 
 

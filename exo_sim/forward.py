@@ -29,7 +29,10 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from exo_dynamics.model import FEET, JOINTS, Biped, foot_points
+from exo_core import names
+from exo_core.errors import ExoError
+from exo_core.names import FEET, JOINTS
+from exo_dynamics.model import Biped, foot_points
 
 Arr = NDArray[np.float64]
 CONTACT_POINTS = ("heel_r", "toe_r", "heel_l", "toe_l")
@@ -37,7 +40,7 @@ TorqueLaw = Callable[[float, Arr, Arr], Arr]
 """``(t, q, v) -> joint torques``: q, v in COORDINATES order, 6 torques in JOINTS order."""
 
 
-class ForwardError(ValueError):
+class ForwardError(ExoError, ValueError):
     """Raised for invalid simulation settings or a diverging simulation."""
 
 
@@ -258,6 +261,6 @@ def standing_start(biped: Biped, contact: GroundContact, joints: Sequence[float]
     qp = biped.to_pin(q)
     lowest = min(p[2] for name, p in foot_points(biped, qp).items()
                  if name.split("_")[0] in ("heel", "toe"))
-    weight = sum(i.mass for i in biped.model.inertias) * 9.81
+    weight = sum(i.mass for i in biped.model.inertias) * names.GRAVITY
     q[1] = contact.ground_z - lowest - contact.static_depth(weight / 4)
     return q

@@ -63,6 +63,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from exo_core.errors import ConfigError
+
 JOINTS = ("hip", "knee", "ankle")
 CHANNELS = (*JOINTS, "pelvis_tilt")
 SPEED_RANGE_KMH = (3.0, 7.0)
@@ -295,11 +297,11 @@ def normal_gait(speed_kmh: float = 5.0, height: float = 1.78, n_harmonics: int =
     """
     lo, hi = SPEED_RANGE_KMH
     if not lo <= speed_kmh <= hi:
-        raise ValueError(f"speed_kmh {speed_kmh} outside the modelled {lo}-{hi} km/h")
+        raise ConfigError(f"speed_kmh {speed_kmh} outside the modelled {lo}-{hi} km/h")
     if not 1.2 <= height <= 2.2:
-        raise ValueError(f"height {height} m is implausible")
+        raise ConfigError(f"height {height} m is implausible")
     if not 2 <= n_harmonics <= 40:
-        raise ValueError("n_harmonics must be in 2..40")
+        raise ConfigError("n_harmonics must be in 2..40")
     f = np.arange(512) / 512.0
     columns = []
     for name, pts in key_points(speed_kmh).items():

@@ -30,6 +30,7 @@ from typing import Protocol
 import numpy as np
 import pinocchio as pin
 
+from exo_core.errors import ExoError
 from exo_dynamics.model import Biped
 from exo_sensors.imu_model import GRAVITY, SEGMENT_JOINT, Mount
 from exo_sim.gait_reference import GaitPattern
@@ -38,7 +39,7 @@ MIN_RATE, MAX_RATE = 100.0, 1000.0
 STEP = 2.5e-4  # s, the finite-difference step h
 
 
-class ImuSimError(ValueError):
+class ImuSimError(ExoError, ValueError):
     """Raised for invalid simulation settings."""
 
 

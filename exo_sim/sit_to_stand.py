@@ -26,11 +26,12 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from exo_core import names
 from exo_dynamics.model import Biped
 from exo_sim.reference.whole_body import PlanarLoad, balancing_wrench, generalized_forces
 from exo_sim.walk import whole_body
 
-G = 9.81
+G = names.GRAVITY
 
 
 @dataclass(frozen=True)

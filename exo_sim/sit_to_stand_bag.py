@@ -14,8 +14,9 @@ from typing import Any
 
 import numpy as np
 
+from exo_core.names import COORDINATES
 from exo_dynamics.anthropometry import make_subject
-from exo_dynamics.model import COORDINATES, build_biped
+from exo_dynamics.model import build_biped
 from exo_io.bagio import BagWriter, open_writer, set_floats
 from exo_msgs_py import topics
 from exo_sim.sit_to_stand import StsProfile, StsTrial, sample
@@ -27,8 +28,8 @@ from exo_sim.walk_bag import (
     write_wrench,
 )
 
-GAIT_PHASE = "exo_msgs/msg/GaitPhase"
-TRUTH_GAIT_PHASE = "/truth/gait_phase"
+GAIT_PHASE = topics.GAIT_PHASE_MSG
+TRUTH_GAIT_PHASE = topics.TRUTH_GAIT_PHASE
 STS_PLATES = {**PLATES, "seat": (0.0, 0.0, 0.0)}
 FOOT_OF = {"right": "foot_r", "left": "foot_l", "seat": "seat"}
 

@@ -19,8 +19,10 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from exo_core import names
+from exo_core.names import BASE, FEET, JOINTS
 from exo_dynamics.contact import FootLoad
-from exo_dynamics.model import BASE, FEET, JOINTS, Biped
+from exo_dynamics.model import Biped
 from exo_sim.gait_reference import GaitPattern, fourier_eval, fourier_fit
 from exo_sim.reference.chain import Body, body_from_vec
 from exo_sim.reference.whole_body import (
@@ -130,7 +132,7 @@ def treadmill_kinematics(
     z0 = float(np.mean(height)) + float(
         np.mean([pin.centerOfMass(model, data, biped.to_pin(q[0]))[2]])
     )
-    omega2 = 9.81 / z0
+    omega2 = names.GRAVITY / z0
     k = np.arange(n // 2 + 1)
     pendulum = omega2 / (omega2 + (2 * np.pi * k / pattern.stride_time) ** 2)
     x = np.zeros(n)

@@ -8,8 +8,9 @@ from typing import Any
 
 import numpy as np
 
+from exo_core.names import COORDINATES
 from exo_dynamics.anthropometry import make_subject
-from exo_dynamics.model import COORDINATES, build_biped
+from exo_dynamics.model import build_biped
 from exo_io.bagio import BagWriter, open_writer, set_floats
 from exo_msgs_py import topics
 from exo_pipeline.offline import ESTIMATE, JOINT_STATE, TORQUE_NAMES, WRENCH
@@ -17,7 +18,7 @@ from exo_pipeline.sensor_inputs import SynthSensors, synth_sensor_events
 from exo_sim.gait_reference import normal_gait
 from exo_sim.walk import TrialSample, sample_trial, treadmill_kinematics
 
-TRUTH_ESTIMATE = "/truth/joint_state_estimate"
+TRUTH_ESTIMATE = topics.TRUTH_ESTIMATE
 PLATES = {"right": (0.0, -0.1, 0.0), "left": (0.0, 0.1, 0.0)}  # split-belt treadmill
 
 

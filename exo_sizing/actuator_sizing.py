@@ -27,13 +27,15 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from exo_core.errors import ExoError
+
 Arr = NDArray[np.float64]
 RPM = 2.0 * np.pi / 60.0  # rad/s per rpm
 LIMITS = ("continuous_torque", "peak_torque", "speed", "envelope")
 NONE_REQUIRED = "none_required"
 
 
-class SizingError(ValueError):
+class SizingError(ExoError, ValueError):
     """Raised for an unusable actuator catalogue or input; the message says what to fix."""
 
 

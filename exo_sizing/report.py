@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from exo_dynamics.model import COORDINATES, JOINTS
+from exo_core.names import COORDINATES, FOOT_OF_LEG, JOINTS
 from exo_io.bagio import BagWriter, set_floats
 from exo_msgs_py import topics
 from exo_sizing.actuator_sizing import (
@@ -28,9 +28,9 @@ from exo_sizing.actuator_sizing import (
     size_actuators,
 )
 
-SIZING_MSG = "exo_msgs/msg/ActuatorSizing"
+SIZING_MSG = topics.SIZING_MSG
 DEFAULT_ACTUATORS = Path(__file__).resolve().parents[1] / "config" / "actuators.yaml"
-FEET = {"right": "foot_r", "left": "foot_l"}
+FEET = FOOT_OF_LEG
 
 
 def heel_strikes(t: np.ndarray, fz: dict[str, np.ndarray], threshold: float

@@ -28,9 +28,10 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from exo_core.names import COORDINATES, JOINTS
 from exo_dynamics.contact import FootLoad, plate_load
 from exo_dynamics.inverse_dynamics import rnea_with_loads
-from exo_dynamics.model import COORDINATES, Biped, center_of_mass
+from exo_dynamics.model import Biped, center_of_mass
 from exo_io.config import PipelineConfig, load_config
 from exo_pipeline import wearable_torques
 from exo_pipeline.offline import estimate_states, load_trial
@@ -296,7 +297,7 @@ def fit_load_error(reps: list[TrialReport]) -> wearable_torques.LoadError:
     )
 
 
-LEGS = ("hip_r", "knee_r", "ankle_r", "hip_l", "knee_l", "ankle_l")
+LEGS = JOINTS
 
 
 def leg_angles(bag: str | Path, cfg: PipelineConfig, start: float = 0.0

@@ -17,13 +17,15 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from exo_core import names
+from exo_core.errors import ExoError
 from exo_dynamics.anthropometry import Subject
 
-G = 9.81  # m/s^2, Pinocchio's default gravity magnitude
+G = names.GRAVITY  # m/s^2, Pinocchio's default gravity magnitude
 Vec = NDArray[np.float64]
 
 
-class ReferenceModelError(ValueError):
+class ReferenceModelError(ExoError, ValueError):
     """Raised for inconsistent inputs to the reference formulations."""
 
 

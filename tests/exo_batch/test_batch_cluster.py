@@ -98,7 +98,7 @@ def test_rows_equal_exo_process(first_run, cohort) -> None:
     res = process_bag(spec.bag, load_config(spec.config, spec.subject), show_progress=False)
     rows = {r["leg"]: r for r in pq.read_table(out / "dataset.parquet").to_pylist()
             if r["trial"] == spec.id}
-    from exo_dynamics.model import COORDINATES
+    from exo_core.names import COORDINATES
 
     for leg, sfx in (("right", "r"), ("left", "l")):
         for kind in ("hip", "knee", "ankle"):

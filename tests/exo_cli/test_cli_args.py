@@ -38,3 +38,20 @@ def test_bad_argument_is_one_line_and_exit_2(tmp_path: Path, args: list[str], sa
     assert says in last, done.stderr
     assert "Traceback" not in done.stderr
     assert not (tmp_path / "out").exists()
+
+
+def test_a_bug_shows_its_traceback_a_user_error_does_not(monkeypatch, capsys) -> None:
+    """``ExoError`` (the input's or the user's) is one line and exit 2; any other exception
+    is a bug and escapes with its traceback (here a KeyError planted in ``exo urdf``).
+    """
+    from exo_cli import main as cli
+
+    assert cli.main(["urdf", "--config", str(ROOT / "config" / "nope.yaml")]) == 2
+    assert "exo urdf: error:" in capsys.readouterr().err
+
+    def planted(_args: object) -> int:
+        raise KeyError("planted bug")
+
+    monkeypatch.setattr(cli, "cmd_urdf", planted)
+    with pytest.raises(KeyError, match="planted bug"):
+        cli.main(["urdf", "--config", CONFIG])

@@ -8,7 +8,7 @@ import yaml
 
 from exo_cli.main import main
 from exo_cli.size_cmd import size_bag
-from exo_dynamics.model import JOINTS
+from exo_core.names import JOINTS
 from exo_io.bagio import read_bag
 from exo_io.config import parse_config
 from exo_msgs_py import topics

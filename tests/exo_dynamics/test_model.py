@@ -4,9 +4,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from exo_core.names import COORDINATES
 from exo_dynamics.anthropometry import TABLES, AnthropometryError, make_subject
 from exo_dynamics.model import (
-    COORDINATES,
     ModelError,
     build_biped,
     build_from_urdf,

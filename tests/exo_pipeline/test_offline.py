@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from exo_cli.main import main, truth_rmse
-from exo_dynamics.model import COORDINATES, JOINTS
+from exo_core.names import COORDINATES, JOINTS
 from exo_io.bagio import BagError, open_writer, read_bag, set_floats
 from exo_io.config import ConfigError, parse_config
 from exo_msgs_py import topics

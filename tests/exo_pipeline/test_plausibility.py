@@ -49,7 +49,7 @@ def test_wrong_subject_mass_is_named() -> None:
 def test_angles_outside_anatomy_are_named() -> None:
     import numpy as np
 
-    from exo_dynamics.model import COORDINATES
+    from exo_core.names import COORDINATES
     from exo_pipeline.plausibility import angle_warnings
 
     q = np.zeros((10, len(COORDINATES)))

@@ -11,7 +11,7 @@ import pytest
 from filterpy.common import Q_continuous_white_noise
 from filterpy.kalman import KalmanFilter
 
-from exo_dynamics.model import COORDINATES, JOINTS
+from exo_core.names import COORDINATES, JOINTS
 from exo_io.bagio import open_writer, read_bag
 from exo_io.config import load_config
 from exo_msgs_py import topics

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from exo_dynamics.model import COORDINATES, JOINTS
+from exo_core.names import COORDINATES, JOINTS
 from exo_io.bagio import open_writer, read_bag
 from exo_io.config import load_config
 from exo_msgs_py import topics

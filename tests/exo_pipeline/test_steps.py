@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from exo_dynamics.model import COORDINATES
+from exo_core.names import COORDINATES
 from exo_pipeline.steps import InputStats, JointInput, PlateBuffer
 
 
@@ -77,3 +77,19 @@ def test_bulk_inputs_equal_sample_by_sample(dirty: bool) -> None:
         buf.prune(100.2)
     assert a.t == b.t
     assert a.w == b.w
+
+
+def test_input_errors_and_bugs_are_counted_apart():
+    from exo_core.errors import ConfigError, InputError
+
+    st = InputStats()
+    for exc in (InputError("bad sample"), ConfigError("bad"), KeyError("bug"), TypeError("bug")):
+        before = st.counts("/t")
+        st.error("/t", exc, before)
+    assert st.received["/t"] == 4
+    assert st.used["/t"] == 0
+    assert st.rejected["/t"] == {
+        "error: InputError": 1, "error: ConfigError": 1,
+        "internal error: KeyError": 1, "internal error: TypeError": 1,
+    }
+    assert st.internal == {"KeyError": 1, "TypeError": 1}

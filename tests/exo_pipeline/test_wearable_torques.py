@@ -20,9 +20,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from exo_core.names import COORDINATES
 from exo_dynamics.anthropometry import make_subject
 from exo_dynamics.inverse_dynamics import rnea_with_loads
-from exo_dynamics.model import COORDINATES, Biped, build_biped
+from exo_dynamics.model import Biped, build_biped
 from exo_io.config import ConfigError, parse_config
 from exo_pipeline import wearable_torques as wt
 from exo_pipeline.offline import Trial, estimate_states

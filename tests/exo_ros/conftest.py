@@ -44,7 +44,7 @@ def by_name(msg, field: str):
     """A JointState-like message's ``field`` in ``COORDINATES`` order."""
     import numpy as np
 
-    from exo_dynamics.model import COORDINATES
+    from exo_core.names import COORDINATES
 
     names = list(msg.name)
     return np.array([getattr(msg, field)[names.index(c)] for c in COORDINATES])

@@ -17,7 +17,7 @@ rclpy = pytest.importorskip("rclpy")
 from geometry_msgs.msg import WrenchStamped  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
-from exo_dynamics.model import COORDINATES, FEET, JOINTS  # noqa: E402
+from exo_core.names import COORDINATES, FEET, JOINTS  # noqa: E402
 from exo_io.bagio import read_bag  # noqa: E402
 from exo_io.config import parse_config  # noqa: E402
 from exo_msgs_py import topics  # noqa: E402

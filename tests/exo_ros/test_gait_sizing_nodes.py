@@ -165,7 +165,7 @@ def test_sizing_worker_runs_niced_and_bad_niceness_is_refused(ex, demo_config, r
 
 def test_packed_batch_layout():
     """A batch's rows are t, tau, qd, qdd of JOINTS, then the right and left foot forces."""
-    from exo_dynamics.model import COORDINATES, JOINTS
+    from exo_core.names import COORDINATES, JOINTS
     from exo_pipeline.live_steps import packed_batch
 
     rng = np.random.default_rng(3)

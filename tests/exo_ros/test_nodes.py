@@ -19,7 +19,7 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
-from exo_dynamics.model import COORDINATES  # noqa: E402
+from exo_core.names import COORDINATES  # noqa: E402
 from exo_msgs_py import topics  # noqa: E402
 from exo_msgs_py.convert import ESTIMATE_FIELDS  # noqa: E402
 from exo_ros import params  # noqa: E402
@@ -447,3 +447,35 @@ def test_estimates_outside_anatomy_are_counted_live(rig, demo_config):
     level, message, _ = node.health()
     assert level == 1
     assert "4 estimates outside anatomical ranges or rates" in message
+
+
+def test_a_bug_in_a_callback_is_an_internal_error_not_bad_input(rig, demo_config, live):
+    """A planted bug (the filter step raising KeyError) is counted apart from bad input,
+    turns the health ERROR, and its traceback is logged once per type per period.
+    """
+    node = rig.add(JointStateNode(demo_config, context=rig.ctx))
+    pub = rig.driver.create_publisher(JointState, topics.JOINT_STATES_MEASURED, output_qos(50))
+    assert live.wait_matched(rig.executor, [pub])
+
+    def planted(*_args):
+        raise KeyError("planted bug")
+
+    node._filter = planted
+    names = list(COORDINATES)
+    good = [0.0, 0.9, 0.0, 0.1, 0.2, 0.0, -0.1, 0.1, 0.0]
+    pub.publish(_js(1.00, names, good[:-1]))  # bad input: length mismatch
+    for t in (1.01, 1.02, 1.03):
+        pub.publish(_js(t, names, good))
+    st = node.stats
+    topic = topics.JOINT_STATES_MEASURED
+    assert live.spin_until(rig.executor, lambda: st.received[topic] == 4)
+    assert st.used[topic] == 0
+    assert st.rejected[topic] == {"name/position length mismatch": 1, "internal error: KeyError": 3}
+    assert st.internal == {"KeyError": 3}
+    health = node.publish_diagnostics().status[1]
+    assert health.level == bytes([2])
+    assert {kv.key: kv.value for kv in health.values}["internal errors"] == "KeyError: 3"
+    assert "internal error: KeyError (3x)" in node.summary()
+    # The first of each type was logged; more of the same type within the period are not.
+    assert not node.internal_error(KeyError("again"), "in a test")
+    assert node.internal_error(ZeroDivisionError("other type"), "in a test")

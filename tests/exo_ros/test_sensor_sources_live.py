@@ -20,7 +20,7 @@ rclpy = pytest.importorskip("rclpy")
 from exo_msgs.msg import JointStateEstimate  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
-from exo_dynamics.model import COORDINATES  # noqa: E402
+from exo_core.names import COORDINATES  # noqa: E402
 from exo_io.bagio import read_bag  # noqa: E402
 from exo_io.config import parse_config  # noqa: E402
 from exo_msgs_py import topics  # noqa: E402

@@ -14,8 +14,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from exo_core.names import COORDINATES
 from exo_dynamics.anthropometry import make_subject
-from exo_dynamics.model import COORDINATES, build_biped
+from exo_dynamics.model import build_biped
 from exo_pipeline.steps import measurement_scales
 from exo_sensors import sit_to_stand as ss
 from exo_sensors.joint_filter import FilterSettings, KalmanBank, butterworth_states

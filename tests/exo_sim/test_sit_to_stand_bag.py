@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from exo_cli.main import main, truth_rmse
-from exo_dynamics.model import COORDINATES
+from exo_core.names import COORDINATES
 from exo_io.bagio import read_bag
 from exo_io.config import parse_config
 from exo_msgs_py import topics

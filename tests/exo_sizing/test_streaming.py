@@ -6,7 +6,7 @@ import itertools
 import numpy as np
 import pytest
 
-from exo_dynamics.model import COORDINATES, JOINTS
+from exo_core.names import COORDINATES, JOINTS
 from exo_pipeline.live_steps import SizingStep
 from exo_sizing import actuator_sizing as az
 from exo_sizing.report import DEFAULT_ACTUATORS

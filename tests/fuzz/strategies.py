@@ -10,7 +10,7 @@ import os
 from hypothesis import HealthCheck, Phase, settings
 from hypothesis import strategies as st
 
-from exo_dynamics.model import COORDINATES
+from exo_core.names import COORDINATES
 
 EXAMPLES = int(os.environ.get("EXO_FUZZ_EXAMPLES", "40"))
 # Derandomized in the test suite (the same examples every run); random in the long run.

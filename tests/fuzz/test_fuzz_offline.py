@@ -21,7 +21,7 @@ from hypothesis import strategies as st
 sys.path.insert(0, str(Path(__file__).parent))
 from strategies import FUZZ, VALUES, WRENCHES, joint_samples, stamp_streams
 
-from exo_dynamics.model import COORDINATES
+from exo_core.names import COORDINATES
 from exo_io.bagio import BagError
 from exo_io.config import ConfigError, load_config, parse_config
 from exo_msgs_py import topics

@@ -16,7 +16,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from exo_dynamics.model import COORDINATES
+from exo_core.names import COORDINATES
 from exo_io.config import load_config
 from exo_pipeline.offline import estimate_states, load_trial
 from exo_sensors.imu_model import ImuReading, Mount
