@@ -12,7 +12,8 @@ Two published tables are shipped:
   the medio-lateral axis (its ``Kzz`` column), the same segment lengths.
 
 Every segment value can be overridden (``length``, ``mass``, ``com`` as a fraction of length
-from the proximal joint, ``inertia`` about the COM for the sagittal axis in kg m^2).
+from the proximal joint, ``com_x`` the COM's distance forward of the segment axis in m,
+``inertia`` about the COM for the sagittal axis in kg m^2).
 """
 
 from __future__ import annotations
@@ -20,6 +21,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 from typing import Any
+
+from exo_dynamics.knee_path import KneePath
 
 SEGMENTS = ("hat", "thigh", "shank", "foot")
 
@@ -83,6 +86,7 @@ class Segment:
     mass: float  # kg
     com: float  # m from the proximal joint along the segment
     inertia: float  # kg m^2 about the COM, sagittal (medio-lateral) axis
+    com_x: float = 0.0  # m forward of the segment axis (thigh, shank; 0 in the tables)
 
 
 @dataclass(frozen=True)
@@ -105,6 +109,7 @@ class Subject:
     foot: FootGeometry
     hip_separation: float
     extra: dict[str, Any] = field(default_factory=dict)
+    knee_path: KneePath | None = None  # None: a hinge knee; else the moving knee centre
 
     @property
     def total_mass(self) -> float:
@@ -169,10 +174,15 @@ def make_subject(
 
 
 def _override(seg: Segment, frac: SegmentFractions, values: dict[str, float]) -> Segment:
-    unknown = set(values) - {"length", "mass", "com", "inertia"}
+    unknown = set(values) - {"length", "mass", "com", "inertia", "com_x"}
     if unknown:
         raise AnthropometryError(f"segment {seg.name}: unknown override keys {sorted(unknown)}")
+    com_x = values.get("com_x", seg.com_x)
+    if not isinstance(com_x, int | float) or not abs(com_x) <= 0.1:
+        raise AnthropometryError(f"segment {seg.name}: com_x must be a number within 0.1 m")
     for key, val in values.items():
+        if key == "com_x":
+            continue
         if not isinstance(val, int | float) or val < 0 or (key != "inertia" and val == 0):
             raise AnthropometryError(f"segment {seg.name}: {key} must be a positive number")
     length = float(values.get("length", seg.length))
@@ -181,4 +191,5 @@ def _override(seg: Segment, frac: SegmentFractions, values: dict[str, float]) ->
     if not 0.0 <= com_frac <= 1.5:
         raise AnthropometryError(f"segment {seg.name}: com is a fraction of length, got {com_frac}")
     inertia = float(values.get("inertia", mass * (frac.gyration * length) ** 2))
-    return replace(seg, length=length, mass=mass, com=com_frac * length, inertia=inertia)
+    return replace(seg, length=length, mass=mass, com=com_frac * length, inertia=inertia,
+                   com_x=float(com_x))

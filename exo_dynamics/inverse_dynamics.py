@@ -125,12 +125,12 @@ class InverseDynamics:
     ) -> TorqueResult:
         """Torques for one frame; q, v, a in ``COORDINATES`` order."""
         b = self.biped
-        qp, vp, ap = b.to_pin(q), b.to_pin(v), b.to_pin(a)
+        qp, vp, ap = b.pin_states(q, v, a)
         loads = self.loads(qp, plate_wrenches)
         # A load implies loads() ran the forward kinematics of qp (for the feet).
         wrenches = {f: ld.wrench for f, ld in loads.items()}
         tau = rnea_with_loads(b, qp, vp, ap, wrenches, placed=True, fext=self._fext)
-        return TorqueResult(b.from_pin(tau), loads)
+        return TorqueResult(b.generalized(tau, qp), loads)
 
 
 def _sum_loads(loads: Sequence[GroundLoad]) -> GroundLoad:

@@ -10,6 +10,7 @@ import numpy as np
 import pinocchio as pin
 
 from exo_dynamics.anthropometry import Subject
+from exo_dynamics.knee_path import KneePath
 from exo_dynamics.urdf import subject_urdf
 
 BASE = ("pelvis_x", "pelvis_z", "pelvis_tilt")
@@ -38,6 +39,9 @@ class Biped:
     foot_joint: dict[str, int]  # foot name -> Pinocchio joint id of its ankle
     frame: dict[str, int]  # frame name (heel_r, toe_r, sole_r, ...) -> frame id
     load_joint: dict[str, int] = field(default_factory=dict)  # load target -> joint id
+    knee_path: KneePath | None = None  # the moving knee centre (None: hinge knees)
+    knee_dofs: dict[str, tuple[int, int, int]] = field(default_factory=dict)
+    """Per side (r, l) with a knee path: v indices of the knee, its x and its z offset."""
 
     def __post_init__(self) -> None:
         """Loads go on the feet, or with ``seat`` on the pelvis (a seat under the hips)."""
@@ -73,9 +77,36 @@ class Biped:
         """Reorder a Pinocchio vector (or rows of them) to :data:`COORDINATES` order."""
         return np.asarray(values).take(self.order, -1)
 
+    def pin_states(
+        self, q: np.ndarray, v: np.ndarray, a: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Pinocchio q, v, a from :data:`COORDINATES`-ordered ones, the knee offsets (with a
+        knee path) prescribed by the knee angles.
+        """
+        qp, vp, ap = self.to_pin(q), self.to_pin(v), self.to_pin(a)
+        if self.knee_path is not None:
+            for k, ix, iz in self.knee_dofs.values():
+                p, pd, pdd, _ = self.knee_path.states(qp[k], vp[k], ap[k])
+                qp[[ix, iz]], vp[[ix, iz]], ap[[ix, iz]] = p, pd, pdd
+        return qp, vp, ap
 
-def build_from_urdf(urdf: str) -> Biped:
-    """Build the model from URDF text; check it has the planar biped's coordinates."""
+    def generalized(self, tau_pin: np.ndarray, q_pin: np.ndarray) -> np.ndarray:
+        """Generalized forces in :data:`COORDINATES` order from Pinocchio's: with a knee path
+        each knee's is its rotation's plus its offsets' through d(offset)/d(knee).
+        """
+        tau = np.asarray(tau_pin, float)
+        if self.knee_path is not None:
+            tau = tau.copy()
+            for k, ix, iz in self.knee_dofs.values():
+                dx, dz = self.knee_path.offset(q_pin[k], 1)
+                tau[k] += tau[ix] * dx + tau[iz] * dz
+        return self.from_pin(tau)
+
+
+def build_from_urdf(urdf: str, knee_path: KneePath | None = None) -> Biped:
+    """Build the model from URDF text; check it has the planar biped's coordinates (and with
+    ``knee_path`` the prismatic ``knee_tx_<side>``, ``knee_tz_<side>`` it moves).
+    """
     model = pin.buildModelFromXML(urdf)
     if model.nq != model.nv:
         raise ModelError("the URDF must use 1-DoF joints only (planar model)")
@@ -84,8 +115,17 @@ def build_from_urdf(urdf: str) -> Biped:
         if not model.existJointName(name):
             raise ModelError(f"URDF has no joint named {name!r} (needs {COORDINATES})")
         idx[name] = model.joints[model.getJointId(name)].idx_q
-    if model.nq != len(COORDINATES):
-        raise ModelError(f"URDF has {model.nq} coordinates, expected {len(COORDINATES)}")
+    dofs: dict[str, tuple[int, int, int]] = {}
+    if knee_path is not None:
+        for side in ("r", "l"):
+            names = (f"knee_{side}", f"knee_tx_{side}", f"knee_tz_{side}")
+            if not all(model.existJointName(n) for n in names):
+                raise ModelError(f"a knee path needs the joints {names} in the URDF")
+            ix, iz = (model.joints[model.getJointId(n)].idx_v for n in names[1:])
+            dofs[side] = (idx[names[0]], ix, iz)
+    expected = len(COORDINATES) + 2 * len(dofs)
+    if model.nq != expected:
+        raise ModelError(f"URDF has {model.nq} coordinates, expected {expected}")
     frames: dict[str, int] = {}
     for side in ("r", "l"):
         for f in FOOT_FRAMES:
@@ -94,12 +134,13 @@ def build_from_urdf(urdf: str) -> Biped:
                 raise ModelError(f"URDF has no frame named {name!r}")
             frames[name] = model.getFrameId(name)
     foot_joint = {f"foot_{s}": model.getJointId(f"ankle_{s}") for s in ("r", "l")}
-    return Biped(model, model.createData(), urdf, idx, foot_joint, frames)
+    return Biped(model, model.createData(), urdf, idx, foot_joint, frames,
+                 knee_path=knee_path, knee_dofs=dofs)
 
 
 def build_biped(subject: Subject) -> Biped:
-    """Build the model of ``subject`` through its generated URDF."""
-    return build_from_urdf(subject_urdf(subject))
+    """Build the model of ``subject`` through its generated URDF (with its knee path)."""
+    return build_from_urdf(subject_urdf(subject), subject.knee_path)
 
 
 def load_biped(path: str | Path) -> Biped:

@@ -63,6 +63,25 @@ def _joint(
     )
 
 
+def _knee(side: str, thigh_length: float, moving: bool) -> list[str]:
+    """The knee rotation at the thigh's distal end; with ``moving``, behind two prismatic
+    joints ``knee_tx_<side>`` (x) and ``knee_tz_<side>`` (z) that carry the knee centre's
+    offset (:mod:`exo_dynamics.knee_path`).
+    """
+    parent = f"thigh_{side}"
+    parts = []
+    if moving:
+        for axis, xyz, child in (("x", "1 0 0", f"knee_x_{side}"),
+                                 ("z", "0 0 1", f"knee_z_{side}")):
+            origin = (0.0, 0.0, -thigh_length) if axis == "x" else (0.0, 0.0, 0.0)
+            parts += [_link(child),
+                      _joint(f"knee_t{axis}_{side}", "prismatic", parent, child, origin, xyz)]
+            parent = child
+    origin = (0.0, 0.0, 0.0) if moving else (0.0, 0.0, -thigh_length)
+    return [*parts, _joint(f"knee_{side}", "revolute", parent, f"shank_{side}", origin,
+                           _AXIS["knee"])]
+
+
 def subject_urdf(subject: Subject, name: str = "exo_planar_biped") -> str:
     """Return the URDF text of the planar model of ``subject``."""
     seg = subject.segments
@@ -88,12 +107,14 @@ def subject_urdf(subject: Subject, name: str = "exo_planar_biped") -> str:
         parts += [
             _link(
                 f"thigh_{side}",
-                _inertial(thigh.mass, (0, 0, -thigh.com), thigh.inertia, thigh.inertia),
+                _inertial(thigh.mass, (thigh.com_x, 0, -thigh.com), thigh.inertia,
+                          thigh.inertia),
                 _visual_rod(thigh.length),
             ),
             _link(
                 f"shank_{side}",
-                _inertial(shank.mass, (0, 0, -shank.com), shank.inertia, shank.inertia),
+                _inertial(shank.mass, (shank.com_x, 0, -shank.com), shank.inertia,
+                          shank.inertia),
                 _visual_rod(shank.length),
             ),
             _link(
@@ -104,14 +125,7 @@ def subject_urdf(subject: Subject, name: str = "exo_planar_biped") -> str:
             _link(f"toe_{side}"),
             _link(f"sole_{side}"),
             _joint(f"hip_{side}", "revolute", "pelvis", f"thigh_{side}", (0, y, 0), _AXIS["hip"]),
-            _joint(
-                f"knee_{side}",
-                "revolute",
-                f"thigh_{side}",
-                f"shank_{side}",
-                (0, 0, -thigh.length),
-                _AXIS["knee"],
-            ),
+            *_knee(side, thigh.length, moving=subject.knee_path is not None),
             _joint(
                 f"ankle_{side}",
                 "revolute",

@@ -74,11 +74,45 @@ def add_import_parsers(sub: Any) -> None:
                    help="bring a right belt found out of step with the left one back in step")
     o.add_argument("--out", required=True, help="output bag (mcap); config at OUT.yaml")
     o.set_defaults(func=cli_args.lazy("exo_pipeline.import_cmd:cmd_import_opensense"))
+    add_io_import_parsers(kinds)
     c = sub.add_parser("calibrate", help="IMU mountings from a standing start and walking")
     c.add_argument("bag")
     c.add_argument("--config", required=True)
     c.add_argument("--out", help="write the calibrated config here (default: in place)")
     c.set_defaults(func=cli_args.lazy("exo_pipeline.import_cmd:cmd_calibrate"))
+
+
+def add_io_import_parsers(kinds: Any) -> None:
+    """Register ``exo import opensim`` (:mod:`exo_io.import_cli`)."""
+    o = kinds.add_parser("opensim", help="OpenSim IK .mot, GRF .mot + ExternalLoads .xml, .osim")
+    o.add_argument("--ik", required=True, help="IK .mot (coordinates; degrees or radians)")
+    o.add_argument("--grf", required=True, help="ground reaction .mot (force, point, torque)")
+    o.add_argument("--loads", required=True, help="ExternalLoads .xml: which columns on which body")
+    o.add_argument("--model", help=".osim model (subject, knee, frame offsets); without it "
+                   "--mass and --height give Winter's tables")
+    o.add_argument("--trc", help="markers .trc (to /mocap/markers)")
+    o.add_argument("--mass", type=cli_args.positive, help="kg (without --model)")
+    o.add_argument("--height", type=cli_args.positive, help="m (without --model: required)")
+    o.add_argument("--knee", choices=("osim", "hinge"), default="osim",
+                   help="subject.knee in the starter config (default osim: the model's knee)")
+    o.add_argument("--cutoff", type=cli_args.positive, default=6.0,
+                   help="kinematics low-pass in the config, Hz (OpenSim's ID default 6)")
+    o.add_argument("--out", required=True, help="output bag (mcap); config at OUT.yaml")
+    o.set_defaults(func=cli_args.lazy("exo_io.import_cli:cmd_import_opensim"))
+
+
+def add_config_parser(sub: Any) -> None:
+    """Register ``exo config --from-osim`` (:mod:`exo_io.import_cli`)."""
+    c = sub.add_parser("config", help="the subject section of a config from an OpenSim model")
+    c.add_argument("--from-osim", required=True, metavar="MODEL.osim", help="OpenSim 4.x model")
+    c.add_argument("--knee", choices=("osim", "hinge"), default="osim",
+                   help="subject.knee (default osim: the model's moving knee centre)")
+    c.add_argument("--lumbar", type=float, default=0.0,
+                   help="lumbar extension (deg) at which the torso is welded into the HAT")
+    c.add_argument("--height", type=cli_args.positive,
+                   help="subject height, m (default: hip height / 0.530)")
+    c.add_argument("--out", help="write the YAML here (default: stdout)")
+    c.set_defaults(func=cli_args.lazy("exo_io.import_cli:cmd_config_from_osim"))
 
 
 def add_bag_parser(sub: Any) -> None:

@@ -13,7 +13,8 @@ from typing import Any
 
 import yaml
 
-from exo_dynamics.anthropometry import AnthropometryError, Subject, make_subject
+from exo_dynamics.anthropometry import AnthropometryError, FootGeometry, Subject, make_subject
+from exo_dynamics.knee_path import KneePath, KneePathError
 from exo_dynamics.contact import Plate, PlateConfigError
 from exo_dynamics.model import Biped, ModelError, build_biped, load_biped
 from exo_sensors.joint_filter import FilterConfigError, FilterSettings
@@ -142,17 +143,12 @@ def parse_config(raw: Mapping[str, Any] | None, source: str = "<dict>") -> Pipel
         )
     try:
         subj = _section(raw, "subject")
-        extra = set(subj) - {"mass", "height", "table", "segments", "urdf"}
+        extra = set(subj) - set(_SUBJECT_KEYS)
         if extra:
             raise ConfigError(f"subject: unknown keys {sorted(extra)}")
         if "mass" not in subj or "height" not in subj:
             raise ConfigError("subject: 'mass' (kg) and 'height' (m) are required")
-        subject = make_subject(
-            float(subj["mass"]),
-            float(subj["height"]),
-            str(subj.get("table", "winter")),
-            subj.get("segments") or None,
-        )
+        subject = _subject(subj)
         plates = {
             str(name): Plate.from_config(str(name), cfg or {})
             for name, cfg in _section(raw, "forceplates").items()
@@ -185,6 +181,37 @@ def parse_config(raw: Mapping[str, Any] | None, source: str = "<dict>") -> Pipel
         _section(raw, "sensors"),
         _section(raw, "markers"),
     )
+
+
+_SUBJECT_KEYS = ("mass", "height", "table", "segments", "urdf", "foot", "hip_separation",
+                 "knee", "knee_path")
+
+
+def _subject(subj: Mapping[str, Any]) -> Subject:
+    """The subject section (schema-checked) as a :class:`Subject`: the table, its overrides,
+    the foot geometry, hip separation and knee.
+    """
+    subject = make_subject(float(subj["mass"]), float(subj["height"]),
+                           str(subj.get("table", "winter")), subj.get("segments") or None)
+    if subj.get("foot"):
+        subject = replace(subject, foot=FootGeometry(**{k: float(v) for k, v in
+                                                        subj["foot"].items()}))
+    if subj.get("hip_separation") is not None:
+        subject = replace(subject, hip_separation=float(subj["hip_separation"]))
+    knee, path = subj.get("knee", "hinge"), subj.get("knee_path")
+    if knee == "osim":
+        if not path:
+            raise ConfigError("subject.knee: osim needs subject.knee_path (angle_x, x, angle_z, z; "
+                              "exo config --from-osim writes them)")
+        if subj.get("urdf"):
+            raise ConfigError("subject.knee: osim builds the model itself; drop subject.urdf")
+        try:
+            kp = KneePath(tuple(path["angle_x"]), tuple(path["x"]), tuple(path["angle_z"]),
+                          tuple(path["z"]), float(path.get("tilt", 0.0)))
+        except KneePathError as exc:
+            raise ConfigError(f"subject.{exc}") from None
+        subject = replace(subject, knee_path=kp)
+    return subject
 
 
 def _check_sensor_sections(raw: Mapping[str, Any], kin_source: str) -> None:

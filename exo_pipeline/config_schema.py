@@ -48,6 +48,28 @@ class SegmentOverride(_Section):
     mass: Positive | None = None
     com: Annotated[float, Field(ge=0.0, le=1.5)] | None = None
     inertia: NonNegative | None = None
+    com_x: Annotated[float, Field(ge=-0.1, le=0.1, allow_inf_nan=False, description=(
+        "COM forward of the segment axis (m); thigh and shank"))] | None = None
+
+
+class FootGeometry(_Section):
+    """``subject.foot``: heel, toe and sole in the foot frame at the ankle (m)."""
+
+    heel_x: Annotated[float, Field(ge=-0.5, le=0.0, allow_inf_nan=False)]
+    toe_x: Annotated[float, Field(gt=0.0, le=0.5, allow_inf_nan=False)]
+    sole_z: Annotated[float, Field(ge=-0.3, lt=0.0, allow_inf_nan=False)]
+
+
+class KneePath(_Section):
+    """``subject.knee_path``: the knee centre's offset (m) at knee angles (rad), see
+    :class:`exo_dynamics.knee_path.KneePath`.
+    """
+
+    tilt: Annotated[float, Field(ge=-0.5, le=0.5, allow_inf_nan=False)] | None = None
+    angle_x: list[Annotated[float, Field(ge=-4.0, le=4.0, allow_inf_nan=False)]]
+    x: list[Finite]
+    angle_z: list[Annotated[float, Field(ge=-4.0, le=4.0, allow_inf_nan=False)]]
+    z: list[Finite]
 
 
 class Subject(_Section):
@@ -60,6 +82,11 @@ class Subject(_Section):
     segments: dict[Literal["hat", "thigh", "shank", "foot"], SegmentOverride] | None = None
     urdf: Annotated[str | None, Field(
         description="URDF of the subject's model (replaces the anthropometric model)")] = None
+    foot: FootGeometry | None = None
+    hip_separation: Annotated[float, Field(gt=0.0, le=0.6, allow_inf_nan=False)] | None = None
+    knee: Annotated[Literal["hinge", "osim"] | None, Field(
+        description="hinge, or osim: the knee centre moves along knee_path")] = None
+    knee_path: KneePath | None = None
 
 
 class Forceplate(_Section):

@@ -1,0 +1,67 @@
+"""``exo import opensim | c3d | imu`` and ``exo config --from-osim``: the command functions
+(their parsers are in :mod:`exo_pipeline.cli_parsers`). Each writes a bag and ``<bag>.yaml``
+(a starter config that ``exo process`` reads as is), or the config alone.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from exo_pipeline.config import parse_config
+
+
+def _config_path(out: str | Path) -> Path:
+    return Path(str(out).rstrip("/") + ".yaml")
+
+
+def write_config(path: Path, cfg: Mapping[str, Any], origin: str, notes: list[str]) -> None:
+    """Write ``cfg`` with a header naming its origin, after checking it loads."""
+    parse_config(dict(cfg), str(path))
+    head = f"# written by {origin}\n" + "".join(f"#   {n}\n" for n in notes)
+    text = yaml.safe_dump(dict(cfg), sort_keys=False, default_flow_style=None, width=100)
+    path.write_text(head + text, encoding="utf-8")
+
+
+def cmd_import_opensim(args: argparse.Namespace) -> int:
+    """``exo import opensim``."""
+    from exo_io.opensim_import import import_opensim
+
+    res = import_opensim(args.ik, args.grf, args.loads, args.out, args.model, args.trc,
+                         args.mass, args.height, args.knee, args.cutoff)
+    cfg_path = _config_path(args.out)
+    notes = [f"IK {Path(args.ik).name}, GRF {Path(args.grf).name}, loads "
+             f"{Path(args.loads).name}" + (f", model {Path(args.model).name}" if args.model
+                                          else " (no model: Winter's tables)")]
+    write_config(cfg_path, res.config, "exo import opensim", notes)
+    print(f"wrote {args.out}: {res.messages} messages, {res.frames} IK frames over "
+          f"{res.duration:.2f} s, plates {', '.join(res.plates)}")
+    print(f"wrote {cfg_path}")
+    return 0
+
+
+def cmd_config_from_osim(args: argparse.Namespace) -> int:
+    """``exo config --from-osim MODEL.osim``: the subject section (YAML) to stdout or --out."""
+    import math
+
+    from exo_io.osim_subject import osim_subject, read_osim, subject_config
+
+    os_ = osim_subject(read_osim(args.from_osim), math.radians(args.lumbar), args.height)
+    cfg = {"subject": subject_config(os_, args.knee)}
+    origin = (f"exo config --from-osim {Path(args.from_osim).name} (torso welded at "
+              f"{args.lumbar:g} deg lumbar extension)")
+    notes = [f"OpenSim frames: HAT turned {math.degrees(os_.tilt_offset):.3f} deg, thigh "
+             f"{math.degrees(os_.thigh_offset):.3f} deg, shank "
+             f"{math.degrees(os_.shank_offset):.3f} deg (exo import opensim applies them)"]
+    if args.out:
+        write_config(Path(args.out), cfg, origin, notes)
+        print(f"wrote {args.out}")
+    else:
+        parse_config(cfg, "<from-osim>")
+        print(f"# written by {origin}")
+        print(yaml.safe_dump(cfg, sort_keys=False, default_flow_style=None, width=100), end="")
+    return 0
