@@ -14,8 +14,8 @@ from typing import Any
 import yaml
 
 from exo_dynamics.anthropometry import AnthropometryError, FootGeometry, Subject, make_subject
-from exo_dynamics.knee_path import KneePath, KneePathError
 from exo_dynamics.contact import Plate, PlateConfigError
+from exo_dynamics.knee_path import KneePath, KneePathError
 from exo_dynamics.model import Biped, ModelError, build_biped, load_biped
 from exo_sensors.joint_filter import FilterConfigError, FilterSettings
 
