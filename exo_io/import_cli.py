@@ -44,6 +44,24 @@ def cmd_import_opensim(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_import_c3d(args: argparse.Namespace) -> int:
+    """``exo import c3d``."""
+    from exo_io.c3d_import import import_c3d
+
+    trial, n, cfg = import_c3d(args.file, args.out, args.mass, args.height, args.lab_axes)
+    cfg_path = _config_path(args.out)
+    notes = [f"{Path(args.file).name}: lab axes {args.lab_axes} (world = R lab); plates at "
+             "their surface centres, z up, foot auto"]
+    if trial.markers:
+        notes.append("kinematics from markers: map the marker names in a markers: section "
+                     "(docs/pipeline.md) if they are not the Helen Hayes defaults")
+    write_config(cfg_path, cfg, "exo import c3d", notes)
+    print(f"wrote {args.out}: {n} messages; {trial.markers} markers at {trial.point_rate:g} "
+          f"Hz, plates {', '.join(trial.plates) or 'none'} at {trial.analog_rate:g} Hz")
+    print(f"wrote {cfg_path}")
+    return 0
+
+
 def cmd_config_from_osim(args: argparse.Namespace) -> int:
     """``exo config --from-osim MODEL.osim``: the subject section (YAML) to stdout or --out."""
     import math

@@ -83,7 +83,7 @@ def add_import_parsers(sub: Any) -> None:
 
 
 def add_io_import_parsers(kinds: Any) -> None:
-    """Register ``exo import opensim`` (:mod:`exo_io.import_cli`)."""
+    """Register ``exo import opensim``, ``c3d`` and ``imu`` (:mod:`exo_io.import_cli`)."""
     o = kinds.add_parser("opensim", help="OpenSim IK .mot, GRF .mot + ExternalLoads .xml, .osim")
     o.add_argument("--ik", required=True, help="IK .mot (coordinates; degrees or radians)")
     o.add_argument("--grf", required=True, help="ground reaction .mot (force, point, torque)")
@@ -99,6 +99,15 @@ def add_io_import_parsers(kinds: Any) -> None:
                    help="kinematics low-pass in the config, Hz (OpenSim's ID default 6)")
     o.add_argument("--out", required=True, help="output bag (mcap); config at OUT.yaml")
     o.set_defaults(func=cli_args.lazy("exo_io.import_cli:cmd_import_opensim"))
+    c = kinds.add_parser("c3d", help="a C3D file: markers and force plates (types 2, 3, 4)")
+    c.add_argument("file", metavar="FILE.c3d")
+    c.add_argument("--mass", type=cli_args.positive, required=True, help="subject mass, kg")
+    c.add_argument("--height", type=cli_args.positive, required=True, help="subject height, m")
+    c.add_argument("--lab-axes", default="x,y,z", metavar="AXES",
+                   help="the signed lab axis along world x, y, z (default x,y,z: z-up lab "
+                   "walking along x; y-up lab: x,-z,y; walking along y: y,-x,z)")
+    c.add_argument("--out", required=True, help="output bag (mcap); config at OUT.yaml")
+    c.set_defaults(func=cli_args.lazy("exo_io.import_cli:cmd_import_c3d"))
 
 
 def add_config_parser(sub: Any) -> None:
