@@ -24,8 +24,9 @@ corners 1 and 4, y towards 1 and 2, z = x cross y, down into the plate); ``ORIGI
 vector from the transducer origin to the surface centre in plate axes (type 3: (0, 0, az0)),
 its z negative (a positive z, a common mis-storage, flips all three, as Visual3D does). The
 contract plate frame is the surface centre (the corners' mean) with x the plate's x and z up
-(C3D's y and z negated; kept when the corners already give a z up); the wrench is the plate's load on the body (the negated measured
-load) about that centre, in that frame; its pose goes into the config.
+(C3D's y and z negated; kept when the corners already give a z up); the wrench is the
+plate's load on the body (the negated measured load) about that centre, in that frame; its
+pose goes into the config.
 """
 
 from __future__ import annotations

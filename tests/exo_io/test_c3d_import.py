@@ -33,7 +33,7 @@ def _int_param(c: ezc3d.c3d, group: str, name: str, values: np.ndarray) -> None:
     arr = np.asarray(values)
     p = ezc3d.ezc3d.Parameter(name, "")
     p.set([int(v) for v in arr.reshape(-1, order="F")], [int(d) for d in arr.shape])
-    c._storage["parameters"].add_parameter(group, p)  # noqa: SLF001 - ezc3d's int route
+    c._storage["parameters"].add_parameter(group, p)  # ezc3d's route for int parameters
 
 
 def write_c3d(path: Path, plates: list[dict], analogs: np.ndarray, units: list[str],
@@ -116,7 +116,7 @@ def _check(bag: Path, f: np.ndarray, cop: np.ndarray, free: np.ndarray) -> None:
 
 def _import(tmp_path: Path, name: str, **kw: object) -> Path:
     bag = tmp_path / name
-    trial, _, cfg = import_c3d(tmp_path / f"{name}.c3d", bag, 70.0, 1.75, **kw)  # type: ignore[arg-type]
+    _, _, cfg = import_c3d(tmp_path / f"{name}.c3d", bag, 70.0, 1.75, **kw)  # type: ignore[arg-type]
     Path(str(bag) + ".yaml").write_text(yaml.safe_dump(cfg))
     return bag
 
