@@ -64,22 +64,21 @@ def _joint(
 
 
 def _knee(side: str, thigh_length: float, moving: bool) -> list[str]:
-    """The knee rotation at the thigh's distal end; with ``moving``, behind two prismatic
-    joints ``knee_tx_<side>`` (x) and ``knee_tz_<side>`` (z) that carry the knee centre's
-    offset (:mod:`exo_dynamics.knee_path`).
+    """The knee rotation at the thigh's distal end; with ``moving``, after two prismatic
+    joints ``knee_tx_<side>`` (thigh x) and ``knee_tz_<side>`` (thigh z) at the hip that
+    carry the knee centre's offset (:mod:`exo_dynamics.knee_path`); the knee joint's own
+    placement is the hinge's either way.
     """
     parent = f"thigh_{side}"
     parts = []
     if moving:
-        for axis, xyz, child in (("x", "1 0 0", f"knee_x_{side}"),
-                                 ("z", "0 0 1", f"knee_z_{side}")):
-            origin = (0.0, 0.0, -thigh_length) if axis == "x" else (0.0, 0.0, 0.0)
+        for axis, xyz in (("x", "1 0 0"), ("z", "0 0 1")):
+            child = f"knee_{axis}_{side}"
             parts += [_link(child),
-                      _joint(f"knee_t{axis}_{side}", "prismatic", parent, child, origin, xyz)]
+                      _joint(f"knee_t{axis}_{side}", "prismatic", parent, child, (0, 0, 0), xyz)]
             parent = child
-    origin = (0.0, 0.0, 0.0) if moving else (0.0, 0.0, -thigh_length)
-    return [*parts, _joint(f"knee_{side}", "revolute", parent, f"shank_{side}", origin,
-                           _AXIS["knee"])]
+    return [*parts, _joint(f"knee_{side}", "revolute", parent, f"shank_{side}",
+                           (0.0, 0.0, -thigh_length), _AXIS["knee"])]
 
 
 def subject_urdf(subject: Subject, name: str = "exo_planar_biped") -> str:

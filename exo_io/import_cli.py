@@ -62,6 +62,53 @@ def cmd_import_c3d(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_import_imu(args: argparse.Namespace) -> int:
+    """``exo import imu``: IMU files to a bag and a config with each sensor's mounting
+    (the default strap-on positions, or with ``--calibrate`` from the standing start).
+    """
+    import numpy as np
+
+    from exo_dynamics.anthropometry import make_subject
+    from exo_dynamics.model import build_biped
+    from exo_io.bag_out import InputError, write_series
+    from exo_io.imu_import import read_imus
+    from exo_pipeline.import_cmd import mounts_from_calibration, starter_config
+    from exo_sensors.calibration import CalibrationError, SensorSeries, calibrate
+    from exo_sensors.imu_model import default_mounts
+
+    series = read_imus(args.files)
+    n = write_series(args.out, series)
+    biped = build_biped(make_subject(args.mass, args.height))
+    segs = [s.name for s in series]
+    notes = [f"sensors {', '.join(segs)}: " + ("mountings calibrated from the standing start"
+                                              if args.calibrate else
+                                              "default strap-on mountings (run exo calibrate)")]
+    if args.calibrate:
+        size = min(len(s.t) for s in series)
+        try:
+            data = {s.name: SensorSeries(s.values["accel"][:size], s.values["gyro"][:size],
+                                         s.values["quat"][:size] if "quat" in s.values else None)
+                    for s in series}
+        except KeyError:
+            raise InputError("--calibrate needs angular rates (gx gy gz) for every sensor") from None
+        rate = 1.0 / float(np.median(np.diff(series[0].t)))
+        try:
+            cal = calibrate(data, rate)
+        except CalibrationError as exc:
+            raise InputError(f"--calibrate: {exc}") from None
+        mounts = mounts_from_calibration(biped, cal)
+        notes += cal.notes
+    else:
+        mounts = default_mounts(biped, segs)
+    cfg = starter_config(args.mass, args.height, mounts, [])
+    cfg_path = _config_path(args.out)
+    write_config(cfg_path, cfg, "exo import imu", notes)
+    span = max(float(s.t[-1]) for s in series) - min(float(s.t[0]) for s in series)
+    print(f"wrote {args.out}: {n} messages from {len(series)} sensors over {span:.2f} s")
+    print(f"wrote {cfg_path}")
+    return 0
+
+
 def cmd_config_from_osim(args: argparse.Namespace) -> int:
     """``exo config --from-osim MODEL.osim``: the subject section (YAML) to stdout or --out."""
     import math

@@ -108,6 +108,16 @@ def add_io_import_parsers(kinds: Any) -> None:
                    "walking along x; y-up lab: x,-z,y; walking along y: y,-x,z)")
     c.add_argument("--out", required=True, help="output bag (mcap); config at OUT.yaml")
     c.set_defaults(func=cli_args.lazy("exo_io.import_cli:cmd_import_c3d"))
+    i = kinds.add_parser("imu", help="IMU CSV files (one per sensor) or OpenSense .trc/.sto")
+    i.add_argument("files", nargs="+", metavar="FILE[:SEGMENT]",
+                   help="<segment>.csv, FILE.csv:SEGMENT, or *_Accel.trc *_Gyro.trc "
+                   "[*_Orientations.sto]")
+    i.add_argument("--mass", type=cli_args.positive, required=True, help="subject mass, kg")
+    i.add_argument("--height", type=cli_args.positive, required=True, help="subject height, m")
+    i.add_argument("--calibrate", action="store_true",
+                   help="mountings from a standing start and walking (else strap-on defaults)")
+    i.add_argument("--out", required=True, help="output bag (mcap); config at OUT.yaml")
+    i.set_defaults(func=cli_args.lazy("exo_io.import_cli:cmd_import_imu"))
 
 
 def add_config_parser(sub: Any) -> None:
