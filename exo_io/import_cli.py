@@ -90,7 +90,8 @@ def cmd_import_imu(args: argparse.Namespace) -> int:
                                          s.values["quat"][:size] if "quat" in s.values else None)
                     for s in series}
         except KeyError:
-            raise InputError("--calibrate needs angular rates (gx gy gz) for every sensor") from None
+            raise InputError("--calibrate needs angular rates (gx gy gz) of every sensor"
+                             ) from None
         rate = 1.0 / float(np.median(np.diff(series[0].t)))
         try:
             cal = calibrate(data, rate)

@@ -113,7 +113,7 @@ def test_refusals(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
         p.write_text(text)
         with pytest.raises(InputError, match=msg):
             read_imus([str(p)])
-    with pytest.raises(InputError, match="needs a \\*_Accel.trc"):
+    with pytest.raises(InputError, match=r"needs a \*_Accel\.trc"):
         read_imus([str(tmp_path / "x_Gyro.trc")])
     assert cli.main(["import", "imu", str(tmp_path / "missing.csv:pelvis"), "--mass", "70",
                      "--height", "1.7", "--out", str(tmp_path / "o")]) == 2
