@@ -243,3 +243,37 @@ def test_cli_writes_bag_and_config(tmp_path: Path) -> None:
     cfg = load_config(tmp_path / "c.yaml")
     assert isinstance(cfg.plates["fp1"], Plate)
     assert cfg.kinematics_source == "markers"
+
+
+def test_analog_scale_is_honoured(tmp_path: Path) -> None:
+    """ANALOG:SCALE changed in the file's bytes after writing (0.37 -> 0.74): every channel
+    reads twice as large, so the force doubles and the centre of pressure stays.
+    """
+    import struct
+
+    chans = np.array([0.0, 0.0, 700.0, -35000.0, -70000.0, 0.0])
+    path = tmp_path / "sc.c3d"
+    c = ezc3d.c3d()
+    c["parameters"]["POINT"]["RATE"]["value"] = [100]
+    c["parameters"]["POINT"]["LABELS"]["value"] = ("M0",)
+    c["data"]["points"] = np.ones((4, 1, 2))
+    c["parameters"]["ANALOG"]["RATE"]["value"] = [1000]
+    c["parameters"]["ANALOG"]["LABELS"]["value"] = tuple(f"A{i}" for i in range(6))
+    c["parameters"]["ANALOG"]["SCALE"]["value"] = [0.37] * 6
+    c["data"]["analogs"] = np.repeat(chans[:, None], 20, axis=1)[None]
+    c.add_parameter("ANALOG", "UNITS", ["N"] * 3 + ["Nmm"] * 3)
+    _int_param(c, "FORCE_PLATFORM", "USED", np.array([1]))
+    _int_param(c, "FORCE_PLATFORM", "TYPE", np.array([2]))
+    c.add_parameter("FORCE_PLATFORM", "CORNERS", CORNERS[:, :, None])
+    c.add_parameter("FORCE_PLATFORM", "ORIGIN", np.array([[0.0], [0.0], [-40.0]]))
+    _int_param(c, "FORCE_PLATFORM", "CHANNEL", np.arange(1, 7)[:, None])
+    c.write(str(path))
+    raw = path.read_bytes()
+    data_start = (struct.unpack("<H", raw[16:18])[0] - 1) * 512
+    old, new = struct.pack("<f", 0.37), struct.pack("<f", 0.74)
+    assert raw[:data_start].count(old * 6) == 1
+    path.write_bytes(raw[:data_start].replace(old * 6, new * 6) + raw[data_start:])
+    bag = _import(tmp_path, "sc")
+    got_f, got_cop, _ = _read(bag, Path(str(bag) + ".yaml"))
+    np.testing.assert_allclose(got_f, [[0, 0, 1400.0]] * 20, rtol=1e-6)
+    np.testing.assert_allclose(got_cop, [[0.4, 0.25, 0.0]] * 20, atol=1e-7)
