@@ -282,11 +282,14 @@ def _lump(parts: list[tuple[float, np.ndarray, np.ndarray]]) -> tuple[float, np.
 
 
 def _no_tilt(joint: Joint) -> None:
-    for what, (_, orient) in (("parent", joint.parent_offset), ("child", joint.child_offset)):
-        if np.any(np.abs(orient[:2]) > 1e-6):
-            raise OsimError(f"joint {joint.name}: its {what} frame is rotated about X or Y "
-                            f"({orient.tolist()} rad); only sagittal joint frames map onto "
-                            "the planar model")
+    """The child body's frame must be aligned with the parent's at the zero pose (offset
+    frames turned alike, as for Gait2392's oblique ankle axis, are fine).
+    """
+    r = _euler(joint.parent_offset[1]) @ _euler(joint.child_offset[1]).T
+    if not np.allclose(r, np.eye(3), atol=1e-6):
+        raise OsimError(f"joint {joint.name}: at the zero pose its child body is turned "
+                        "against its parent (offset frame orientations differ); only "
+                        "sagittal chains aligned at zero map onto the planar model")
 
 
 @dataclass(frozen=True)
@@ -317,6 +320,9 @@ def _knee_axes(knee: Joint) -> tuple[Axis | None, Axis | None, str]:
     coord = knee.coordinates[0] if knee.coordinates else ""
     tx = next((a for a in knee.axes if a.kind == "translation" and abs(a.axis[0]) > 0.99), None)
     ty = next((a for a in knee.axes if a.kind == "translation" and abs(a.axis[1]) > 0.99), None)
+    if np.any(np.abs(knee.parent_offset[1]) > 1e-6):
+        raise OsimError(f"joint {knee.name}: its frames are rotated against the femur's; "
+                        "the knee path is read in the femur frame only")
     if knee.kind not in ("CustomJoint", "PinJoint") or not coord:
         raise OsimError(f"joint {knee.name}: a knee must be a CustomJoint or PinJoint with a "
                         "flexion coordinate")

@@ -220,3 +220,18 @@ def test_shipped_folder_has_attribution() -> None:
     assert "John" in text
     assert "Delp" in text
     assert (SHIPPED / "subject01_walk" / "metadata.yaml").is_file()
+
+
+def test_osim_refusals(tmp_path: Path) -> None:
+    text = (DATA / "subject01.osim").read_text()
+    # Turn the tibia's offset frame in the knee joint: the chain is no longer aligned at zero.
+    i = text.index('<PhysicalOffsetFrame name="tibia_r_offset">')
+    j = text.index("<orientation>0 0 0</orientation>", i)
+    bad = text[:j] + "<orientation>0.2 0 0</orientation>" + text[j + 33:]
+    (tmp_path / "tilt.osim").write_text(bad)
+    with pytest.raises(OsimError, match="knee_r: at the zero pose its child body is turned"):
+        osim_subject(read_osim(tmp_path / "tilt.osim"))
+    (tmp_path / "nofoot.osim").write_text(text.replace('<Body name="calcn_r">',
+                                                       '<Body name="heel_r">'))
+    with pytest.raises(OsimError, match=r"missing bodies \['calcn_r'\]"):
+        read_osim(tmp_path / "nofoot.osim")
