@@ -27,7 +27,9 @@ through it); heel/toe/sole frames are approximate (unused with fixed plate feet)
 What remains different from OpenSim is the knee: a fixed centre here, a tibia origin that
 translates with knee_angle (Yamaguchi-Zajac CustomJoint, up to about 1 cm) there. Emulating it
 (``compare_subject01(knee="moving")``) reproduces OpenSim's moments to 0.02 N m RMS with
-OpenSim's filter, so it accounts for the whole difference. The lumbar joint moves the pelvis
+OpenSim's filter, so it accounts for the whole difference. The product's version of that
+knee is ``subject.knee: osim`` (:mod:`exo_dynamics.knee_path`, written by
+``exo import opensim`` / ``exo config --from-osim``, :mod:`exo_io.osim_subject`). The lumbar joint moves the pelvis
 residuals only: in a floating-base RNEA a joint's torque depends on its distal subtree alone.
 """
 

@@ -4,12 +4,11 @@
 Data shipped in the repository (CC BY 3.0, ``validation/opensim_subject01_walk/SOURCE.md``
 and ``bags/opensim_subject01/README.md``), so these run in every checkout.
 
-Bounds (hip and knee, N m/kg RMS over 0.5-2.0 s, clear of the filter edges; per kg of the
-72.6 kg subject) are issue 22's goals: 0.005 with ``knee: osim`` (the model is then
-OpenSim's own: measured 0.0001-0.0003 N m/kg, 0.01-0.025 N m; what is left is OpenSim's
-spline interpolation of the GRF against the plates' linear one), 0.035 with the hinge knee
-(a model choice: measured 0.026-0.033 N m/kg, the right hip largest). The ankle is held to
-the same bounds (measured 0.00002 and 0.019 N m/kg).
+Bounds (N m/kg RMS over 0.5-2.0 s, clear of the filter edges; per kg of the 72.6 kg
+subject) are issue 22's goals for hip and knee, held for the ankle too: 0.005 with
+``knee: osim``, where the model is OpenSim's own (measured 0.0001-0.0003 N m/kg, at most
+0.025 N m: the level of interpolation differences), and 0.035 with the hinge knee, a model
+choice (measured 0.026-0.033 for hip and knee, the right hip largest; ankle 0.013-0.019).
 """
 
 from __future__ import annotations
