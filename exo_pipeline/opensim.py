@@ -29,8 +29,9 @@ translates with knee_angle (Yamaguchi-Zajac CustomJoint, up to about 1 cm) there
 (``compare_subject01(knee="moving")``) reproduces OpenSim's moments to 0.02 N m RMS with
 OpenSim's filter, so it accounts for the whole difference. The product's version of that
 knee is ``subject.knee: osim`` (:mod:`exo_dynamics.knee_path`, written by
-``exo import opensim`` / ``exo config --from-osim``, :mod:`exo_io.osim_subject`). The lumbar joint moves the pelvis
-residuals only: in a floating-base RNEA a joint's torque depends on its distal subtree alone.
+``exo import opensim`` / ``exo config --from-osim``, :mod:`exo_io.osim_subject`). The lumbar
+joint moves the pelvis residuals only: in a floating-base RNEA a joint's torque depends on its
+distal subtree alone.
 """
 
 from __future__ import annotations
