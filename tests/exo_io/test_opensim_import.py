@@ -211,6 +211,11 @@ def test_trc_markers(tmp_path: Path) -> None:
     # OpenSim (X fwd, Y up, Z right) in mm -> world (x fwd, y left, z up) in m.
     np.testing.assert_allclose(s.values["position"][0, 0], [1.0, -0.1, 0.9])
     assert np.isnan(s.values["position"][1, 1]).all()
+    res = import_opensim(out=tmp_path / "bag", trc_path=trc, **_files())
+    msgs = list(read_bag(tmp_path / "bag", ["/mocap/markers"]))
+    assert [m.stamp for m in msgs] == [0.0, 0.01]
+    assert list(msgs[0].msg.names) == ["A", "B"]
+    assert res.messages == 151 + 2 * 1501 + 2
 
 
 def test_shipped_folder_has_attribution() -> None:
