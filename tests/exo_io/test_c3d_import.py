@@ -277,3 +277,56 @@ def test_analog_scale_is_honoured(tmp_path: Path) -> None:
     got_f, got_cop, _ = _read(bag, Path(str(bag) + ".yaml"))
     np.testing.assert_allclose(got_f, [[0, 0, 1400.0]] * 20, rtol=1e-6)
     np.testing.assert_allclose(got_cop, [[0.4, 0.25, 0.0]] * 20, atol=1e-7)
+
+
+def test_synthetic_walk_through_c3d_gives_the_same_torques(tmp_path: Path) -> None:
+    """A synthetic walk's markers and plates (``exo synth --markers``) written as a C3D file
+    (mm, type-2 plates 40 mm deep under their surfaces, z down), imported and processed,
+    against the same walk's bag processed directly: the C3D round trip (axes, units, plate
+    frames, timing) must leave the torques unchanged but for the C3D's float32 storage.
+    """
+    from exo_pipeline.config import parse_config
+    from exo_pipeline.offline import process_bag
+    from exo_pipeline.synth_bag import PLATES, plate_config
+
+    syn = tmp_path / "syn"
+    assert cli.main(["synth", "--out", str(syn), "--duration", "3", "--markers",
+                     "--no-joint-states"]) == 0
+    mk = list(read_bag(syn, ["/mocap/markers"]))
+    xyz = np.array([[[p.x, p.y, p.z] for p in m.msg.positions] for m in mk])
+    names = list(mk[0].msg.names)
+    origin = np.array([0.0, 0.0, -40.0]) * MM
+    plates, chans = [], []
+    for k, (name, pos) in enumerate(PLATES.items()):
+        centre = np.asarray(pos) / MM
+        corners = centre[:, None] + np.array([[300, -300, -300, 300], [-200, -200, 200, 200],
+                                              [0, 0, 0, 0]], float)
+        plates.append({"type": 2, "corners": corners, "origin": origin / MM,
+                       "channel": list(range(6 * k + 1, 6 * k + 7))})
+        rows = []
+        for m in read_bag(syn, [f"/forceplate/{name}/wrench"]):
+            f, mo = m.msg.wrench.force, m.msg.wrench.torque
+            f_p = R_LAB_PLATE.T @ -np.array([f.x, f.y, f.z])
+            m_p = R_LAB_PLATE.T @ -np.array([mo.x, mo.y, mo.z]) + np.cross(origin, f_p)
+            rows.append(np.concatenate([f_p, m_p / MM]))
+        chans.append(np.array(rows).T)
+    path = tmp_path / "walk.c3d"
+    write_c3d(path, plates, np.vstack(chans), (["N"] * 3 + ["Nmm"] * 3) * 2, xyz / MM)
+    c = ezc3d.c3d(str(path))
+    c["parameters"]["POINT"]["LABELS"]["value"] = tuple(names)
+    c.write(str(path))
+    out = tmp_path / "walk"
+    assert cli.main(["import", "c3d", str(path), "--mass", "65", "--height", "1.78",
+                     "--out", str(out)]) == 0
+    imported = process_bag(out, load_config(tmp_path / "walk.yaml"), show_progress=False)
+    direct = process_bag(syn, parse_config({
+        "subject": {"mass": 65.0, "height": 1.78}, "forceplates": plate_config(),
+        "kinematics": {"source": "markers"}}, "direct"), show_progress=False)
+    assert imported.tau.shape == direct.tau.shape
+    ok = np.isfinite(direct.tau).all(axis=1)
+    assert ok.sum() > 250
+    # Joint torques (N m) and the pelvis residuals (N, N, N m): float32 marker positions (6e-8
+    # m steps near 1 m) and plate channels (6e-5 N near 1000 N) move them by at most 3e-5 N m
+    # and 2e-3 N (the residuals carry the whole-body mass times the acceleration noise).
+    np.testing.assert_allclose(imported.tau[ok, 3:], direct.tau[ok, 3:], rtol=0, atol=1e-4)
+    np.testing.assert_allclose(imported.tau[ok, :3], direct.tau[ok, :3], rtol=0, atol=5e-3)
