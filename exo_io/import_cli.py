@@ -71,16 +71,22 @@ def cmd_import_imu(args: argparse.Namespace) -> int:
     from exo_dynamics.anthropometry import make_subject
     from exo_dynamics.model import build_biped
     from exo_io.bag_out import InputError, write_series
-    from exo_io.imu_import import read_imus
+    from exo_io.imu_import import parse_sources, read_imus
     from exo_pipeline.import_cmd import mounts_from_calibration, starter_config
     from exo_sensors.calibration import CalibrationError, SensorSeries, calibrate
     from exo_sensors.imu_model import default_mounts
 
     series = read_imus(args.files)
+    sources = parse_sources(args.files)
+    mapping = [f"{Path(x.path).name} -> {x.segment}" for x in sources if x.segment]
+    if any(x.segment is None for x in sources):
+        mapping.append("OpenSense columns by OpenSim body (femur -> thigh, tibia -> shank, "
+                       "calcn/toes -> foot)")
     n = write_series(args.out, series)
     biped = build_biped(make_subject(args.mass, args.height))
     segs = [s.name for s in series]
-    notes = [f"sensors {', '.join(segs)}: " + ("mountings calibrated from the standing start"
+    notes = ["sensor to segment: " + "; ".join(mapping),
+             f"sensors {', '.join(segs)}: " + ("mountings calibrated from the standing start"
                                               if args.calibrate else
                                               "default strap-on mountings (run exo calibrate)")]
     if args.calibrate:
