@@ -224,6 +224,9 @@ def test_shipped_folder_has_attribution() -> None:
     assert "John" in text
     assert "Delp" in text
     assert (SHIPPED / "subject01_walk" / "metadata.yaml").is_file()
+    # OpenSim's result beside the bag is upstream's file (checksummed in SOURCE.md).
+    sto = "subject01_walk_ID.sto"
+    assert (SHIPPED / sto).read_bytes() == (DATA / sto).read_bytes()
 
 
 def test_osim_refusals(tmp_path: Path) -> None:
