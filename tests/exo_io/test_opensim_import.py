@@ -242,3 +242,15 @@ def test_osim_refusals(tmp_path: Path) -> None:
                                                        '<Body name="heel_r">'))
     with pytest.raises(OsimError, match=r"missing bodies \['calcn_r'\]"):
         read_osim(tmp_path / "nofoot.osim")
+
+
+def test_import_opensim_cli(tmp_path: Path) -> None:
+    f = _files()
+    assert cli.main(["import", "opensim", "--ik", str(f["ik_path"]), "--grf", str(f["grf_path"]),
+                     "--loads", str(f["loads_path"]), "--model", str(f["model_path"]),
+                     "--knee", "hinge", "--out", str(tmp_path / "b")]) == 0
+    cfg = load_config(tmp_path / "b.yaml")
+    assert cfg.subject.knee_path is None  # knee: hinge
+    assert set(cfg.plates) == {"right", "left"}
+    assert {p.foot for p in cfg.plates.values()} == {"foot_r", "foot_l"}
+    assert cfg.filter.method == "butterworth"
