@@ -74,11 +74,64 @@ def add_import_parsers(sub: Any) -> None:
                    help="bring a right belt found out of step with the left one back in step")
     o.add_argument("--out", required=True, help="output bag (mcap); config at OUT.yaml")
     o.set_defaults(func=cli_args.lazy("exo_cli.import_cmd:cmd_import_opensense"))
+    add_io_import_parsers(kinds)
     c = sub.add_parser("calibrate", help="IMU mountings from a standing start and walking")
     c.add_argument("bag")
     c.add_argument("--config", required=True)
     c.add_argument("--out", help="write the calibrated config here (default: in place)")
     c.set_defaults(func=cli_args.lazy("exo_cli.import_cmd:cmd_calibrate"))
+
+
+def add_io_import_parsers(kinds: Any) -> None:
+    """Register ``exo import opensim``, ``c3d`` and ``imu`` (:mod:`exo_cli.import_files`)."""
+    o = kinds.add_parser("opensim", help="OpenSim IK .mot, GRF .mot + ExternalLoads .xml, .osim")
+    o.add_argument("--ik", required=True, help="IK .mot (coordinates; degrees or radians)")
+    o.add_argument("--grf", required=True, help="ground reaction .mot (force, point, torque)")
+    o.add_argument("--loads", required=True, help="ExternalLoads .xml: which columns on which body")
+    o.add_argument("--model", help=".osim model (subject, knee, frame offsets); without it "
+                   "--mass and --height give Winter's tables")
+    o.add_argument("--trc", help="markers .trc (to /mocap/markers)")
+    o.add_argument("--mass", type=cli_args.positive, help="kg (without --model)")
+    o.add_argument("--height", type=cli_args.positive, help="m (without --model: required)")
+    o.add_argument("--knee", choices=("osim", "hinge"), default="osim",
+                   help="subject.knee in the starter config (default osim: the model's knee)")
+    o.add_argument("--cutoff", type=cli_args.positive, default=6.0,
+                   help="kinematics low-pass in the config, Hz (OpenSim's ID default 6)")
+    o.add_argument("--out", required=True, help="output bag (mcap); config at OUT.yaml")
+    o.set_defaults(func=cli_args.lazy("exo_cli.import_files:cmd_import_opensim"))
+    c = kinds.add_parser("c3d", help="a C3D file: markers and force plates (types 2, 3, 4)")
+    c.add_argument("file", metavar="FILE.c3d")
+    c.add_argument("--mass", type=cli_args.positive, required=True, help="subject mass, kg")
+    c.add_argument("--height", type=cli_args.positive, required=True, help="subject height, m")
+    c.add_argument("--lab-axes", default="x,y,z", metavar="AXES",
+                   help="the signed lab axis along world x, y, z (default x,y,z: z-up lab "
+                   "walking along x; y-up lab: x,-z,y; walking along y: y,-x,z)")
+    c.add_argument("--out", required=True, help="output bag (mcap); config at OUT.yaml")
+    c.set_defaults(func=cli_args.lazy("exo_cli.import_files:cmd_import_c3d"))
+    i = kinds.add_parser("imu", help="IMU CSV files (one per sensor) or OpenSense .trc/.sto")
+    i.add_argument("files", nargs="+", metavar="FILE[:SEGMENT]",
+                   help="<segment>.csv, FILE.csv:SEGMENT, or *_Accel.trc *_Gyro.trc "
+                   "[*_Orientations.sto]")
+    i.add_argument("--mass", type=cli_args.positive, required=True, help="subject mass, kg")
+    i.add_argument("--height", type=cli_args.positive, required=True, help="subject height, m")
+    i.add_argument("--calibrate", action="store_true",
+                   help="mountings from a standing start and walking (else strap-on defaults)")
+    i.add_argument("--out", required=True, help="output bag (mcap); config at OUT.yaml")
+    i.set_defaults(func=cli_args.lazy("exo_cli.import_files:cmd_import_imu"))
+
+
+def add_config_parser(sub: Any) -> None:
+    """Register ``exo config --from-osim`` (:mod:`exo_cli.import_files`)."""
+    c = sub.add_parser("config", help="the subject section of a config from an OpenSim model")
+    c.add_argument("--from-osim", required=True, metavar="MODEL.osim", help="OpenSim 4.x model")
+    c.add_argument("--knee", choices=("osim", "hinge"), default="osim",
+                   help="subject.knee (default osim: the model's moving knee centre)")
+    c.add_argument("--lumbar", type=float, default=0.0,
+                   help="lumbar extension (deg) at which the torso is welded into the HAT")
+    c.add_argument("--height", type=cli_args.positive,
+                   help="subject height, m (default: hip height / 0.530)")
+    c.add_argument("--out", help="write the YAML here (default: stdout)")
+    c.set_defaults(func=cli_args.lazy("exo_cli.import_files:cmd_config_from_osim"))
 
 
 def add_bag_parser(sub: Any) -> None:

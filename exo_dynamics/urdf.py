@@ -63,6 +63,24 @@ def _joint(
     )
 
 
+def _knee(side: str, thigh_length: float, moving: bool) -> list[str]:
+    """The knee rotation at the thigh's distal end; with ``moving``, after two prismatic
+    joints ``knee_tx_<side>`` (thigh x) and ``knee_tz_<side>`` (thigh z) at the hip that
+    carry the knee centre's offset (:mod:`exo_dynamics.knee_path`); the knee joint's own
+    placement is the hinge's either way.
+    """
+    parent = f"thigh_{side}"
+    parts = []
+    if moving:
+        for axis, xyz in (("x", "1 0 0"), ("z", "0 0 1")):
+            child = f"knee_{axis}_{side}"
+            parts += [_link(child),
+                      _joint(f"knee_t{axis}_{side}", "prismatic", parent, child, (0, 0, 0), xyz)]
+            parent = child
+    return [*parts, _joint(f"knee_{side}", "revolute", parent, f"shank_{side}",
+                           (0.0, 0.0, -thigh_length), _AXIS["knee"])]
+
+
 def subject_urdf(subject: Subject, name: str = "exo_planar_biped") -> str:
     """Return the URDF text of the planar model of ``subject``."""
     seg = subject.segments
@@ -88,12 +106,14 @@ def subject_urdf(subject: Subject, name: str = "exo_planar_biped") -> str:
         parts += [
             _link(
                 f"thigh_{side}",
-                _inertial(thigh.mass, (0, 0, -thigh.com), thigh.inertia, thigh.inertia),
+                _inertial(thigh.mass, (thigh.com_x, 0, -thigh.com), thigh.inertia,
+                          thigh.inertia),
                 _visual_rod(thigh.length),
             ),
             _link(
                 f"shank_{side}",
-                _inertial(shank.mass, (0, 0, -shank.com), shank.inertia, shank.inertia),
+                _inertial(shank.mass, (shank.com_x, 0, -shank.com), shank.inertia,
+                          shank.inertia),
                 _visual_rod(shank.length),
             ),
             _link(
@@ -104,14 +124,7 @@ def subject_urdf(subject: Subject, name: str = "exo_planar_biped") -> str:
             _link(f"toe_{side}"),
             _link(f"sole_{side}"),
             _joint(f"hip_{side}", "revolute", "pelvis", f"thigh_{side}", (0, y, 0), _AXIS["hip"]),
-            _joint(
-                f"knee_{side}",
-                "revolute",
-                f"thigh_{side}",
-                f"shank_{side}",
-                (0, 0, -thigh.length),
-                _AXIS["knee"],
-            ),
+            *_knee(side, thigh.length, moving=subject.knee_path is not None),
             _joint(
                 f"ankle_{side}",
                 "revolute",

@@ -1,1 +1,3 @@
-"""Bags (array read/write, crash-safe mcap), the config and its schema, importers."""
+"""Files in and out of exo: bags (array read/write, crash-safe mcap, recovery), the config and
+its schema, importers (C3D, OpenSim, IMU CSV, OpenSense) and the subject from an .osim model.
+"""
