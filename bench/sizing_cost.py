@@ -25,7 +25,7 @@ sys.path.insert(0, str(ROOT))
 
 from exo_core.names import COORDINATES, JOINTS  # noqa: E402
 from exo_pipeline.live_steps import SizingStep  # noqa: E402
-from exo_sizing.actuator_sizing import load_actuators  # noqa: E402
+from exo_sizing.catalogue import load_actuators  # noqa: E402
 from exo_sizing.report import DEFAULT_ACTUATORS  # noqa: E402
 
 RATE = 1000.0

@@ -38,13 +38,9 @@ from exo_pipeline.gait_outputs import KinematicEventStep
 from exo_sensors import gait_events as ge
 from exo_sensors import gait_phase as gp
 from exo_sensors import sit_to_stand as ss
-from exo_sizing.actuator_sizing import (
-    JointStats,
-    SizingError,
-    SizingResult,
-    SizingSettings,
-    size_actuators,
-)
+from exo_sizing.catalogue import SizingError, SizingSettings
+from exo_sizing.selection import SizingResult, size_actuators
+from exo_sizing.statistics import JointStats
 from exo_sizing.streaming import (
     DemandChunk,
     StatsChunk,

@@ -5,7 +5,7 @@ Publishes ``/exo/actuator_sizing`` (exo_msgs/ActuatorSizing, filled by
 of the frames so far (stamped with the stride's end, as ``exo process`` does), and once more
 over everything when the frames stop for ``idle_publish`` seconds (the end of a replayed bag:
 ``exo process``'s final message). The step is
-:class:`exo_pipeline.live_steps.SizingStep` over ``exo_sizing.actuator_sizing``.
+:class:`exo_pipeline.live_steps.SizingStep` over ``exo_sizing.selection``.
 
 Frames come in-process from the inverse-dynamics node (``exo run`` wires :meth:`on_frame`).
 The step reduces each second of frames once (motor search and statistics) and sizes the
@@ -47,7 +47,7 @@ from exo_ros.diagnostics import OK, WARN
 from exo_ros.gait_phase_node import FRAMES, _time
 from exo_sensors import gait_events as ge
 from exo_sensors.joint_filter import Estimate
-from exo_sizing.actuator_sizing import load_actuators
+from exo_sizing.catalogue import load_actuators
 from exo_sizing.report import DEFAULT_ACTUATORS
 
 NAME = "exo_actuator_sizing"

@@ -33,6 +33,7 @@ from exo_core import names
 from exo_core.errors import ExoError
 from exo_core.names import FEET, JOINTS
 from exo_dynamics.model import Biped, foot_points
+from exo_sim import profiles
 
 Arr = NDArray[np.float64]
 CONTACT_POINTS = ("heel_r", "toe_r", "heel_l", "toe_l")
@@ -242,11 +243,9 @@ def pd_hold(q_ref: Sequence[float] | Callable[[float], Arr], kp: float | Sequenc
 def min_jerk(start: Sequence[float], end: Sequence[float], duration: float,
              ) -> Callable[[float], Arr]:
     """Minimum-jerk path from ``start`` to ``end`` over ``duration`` s, held after."""
-    a, b = np.asarray(start, dtype=float), np.asarray(end, dtype=float)
 
     def path(t: float) -> Arr:
-        s = min(max(t / duration, 0.0), 1.0)
-        return a + (b - a) * (10 * s**3 - 15 * s**4 + 6 * s**5)
+        return profiles.min_jerk(t, 0.0, duration, start, end)[0]
 
     return path
 

@@ -25,13 +25,16 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import NDArray
 
 from exo_core import names
 from exo_dynamics.model import Biped
+from exo_sim.profiles import min_jerk
 from exo_sim.reference.whole_body import PlanarLoad, balancing_wrench, generalized_forces
 from exo_sim.walk import whole_body
 
 G = names.GRAVITY
+Arr = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
@@ -56,28 +59,16 @@ class StsProfile:
     lean: float = -50.0
 
 
-def _mj(t: np.ndarray, t0: float, t1: float, a: float, b: float) -> tuple[np.ndarray, ...]:
-    """Minimum-jerk move from ``a`` to ``b`` over [t0, t1] (held outside): value, rate, acc."""
-    T = t1 - t0
-    s = np.clip((t - t0) / T, 0.0, 1.0)
-    d = b - a
-    inside = (t > t0) & (t < t1)
-    x = a + d * (10 * s**3 - 15 * s**4 + 6 * s**5)
-    xd = np.where(inside, d * (30 * s**2 - 60 * s**3 + 30 * s**4) / T, 0.0)
-    xdd = np.where(inside, d * (60 * s - 180 * s**2 + 120 * s**3) / T**2, 0.0)
-    return x, xd, xdd
-
-
 def segment_angles(p: StsProfile, t: np.ndarray) -> dict[str, tuple[np.ndarray, ...]]:
     """Absolute shank, thigh and trunk angles (rad) and their first two derivatives."""
     t = np.atleast_1d(np.asarray(t, float))
     r = np.deg2rad
     t_mid = p.seat_off + 0.3
-    s1 = _mj(t, p.seat_off, t_mid, r(p.shank0), r(p.shank_max))
-    s2 = _mj(t, t_mid, p.stand - 0.1, 0.0, -r(p.shank_max))
-    th = _mj(t, p.seat_off, p.stand - 0.2, r(p.thigh0), 0.0)
-    k1 = _mj(t, p.start, p.start + p.lean_time, r(p.trunk0), r(p.lean))
-    k2 = _mj(t, p.start + p.lean_time, p.stand, 0.0, -r(p.lean))
+    s1 = min_jerk(t, p.seat_off, t_mid, r(p.shank0), r(p.shank_max))
+    s2 = min_jerk(t, t_mid, p.stand - 0.1, 0.0, -r(p.shank_max))
+    th = min_jerk(t, p.seat_off, p.stand - 0.2, r(p.thigh0), 0.0)
+    k1 = min_jerk(t, p.start, p.start + p.lean_time, r(p.trunk0), r(p.lean))
+    k2 = min_jerk(t, p.start + p.lean_time, p.stand, 0.0, -r(p.lean))
     return {
         "shank": tuple(a + b for a, b in zip(s1, s2, strict=True)),
         "thigh": th,
@@ -196,4 +187,52 @@ def true_phases(biped: Biped, p: StsProfile, rate: float = 2000.0) -> dict[str, 
         "II_end": float(moving[np.argmax(vc[sel, 2])]),
         "end": p.stand,
         "seat_off": p.seat_off,
+    }
+
+
+SEAT_OFF = (np.deg2rad(25.0), np.deg2rad(95.0), np.deg2rad(125.0))
+"""Seat-off posture (ankle dorsiflexion, knee flexion, hip flexion), rad: shank 25 deg
+forward of vertical, thigh 20 deg from horizontal (hip above knee), trunk 55 deg forward; the
+whole-body COM then lies 27 mm in front of the ankle, inside the base of support (Winter
+segments, 65 kg, 1.78 m)."""
+
+
+def seed004_rise(mass: float = 65.0, height: float = 1.78, duration: float = 1.5,
+                 rate: float = 200.0, table: str = "winter") -> dict[str, Arr]:
+    """Seed 004's sit-to-stand on a 3-DoF ankle-knee-hip chain (feet fixed, both legs
+    lumped), from seat-off (:data:`SEAT_OFF`) to upright by a minimum-jerk move.
+
+    Torques from the Lagrange-Euler chain (``exo_sim.reference.lagrange_euler``) with
+    both legs together, halved per leg (the HAT load shared equally by the hips). Returns
+    ``t``, ``q``/``qd``/``qdd``/``tau`` (T, 6) in ``hip_r, knee_r, ankle_r, hip_l, knee_l,
+    ankle_l`` order, ``tau_static`` (gravity only) and ``tau_lumped`` (T, 3) ankle, knee,
+    hip for both legs. Phase I (trunk flexion while seated) carries no joint load of interest
+    and is left out.
+    """
+    from exo_dynamics.anthropometry import make_subject
+    from exo_sim.reference import lagrange_euler as le
+
+    chain = le.standing_chain(make_subject(mass, height, table), legs=2)
+    t = np.arange(round(duration * rate) + 1) / rate
+    q, qd, qdd = min_jerk(t, 0.0, duration, SEAT_OFF, (0.0, 0.0, 0.0))
+    lumped = np.empty((t.size, 3))
+    static = np.empty((t.size, 3))
+    for k in range(t.size):
+        a, kn, h = q[k]
+        qdh = le.dh_from_joints(a, kn, h)
+        vdh = le.rates_dh_from_joints(*qd[k])
+        adh = le.rates_dh_from_joints(*qdd[k])
+        lumped[k] = le.joint_torques_from_dh(le.inverse_dynamics(chain, qdh, vdh, adh).tau)
+        static[k] = le.joint_torques_from_dh(le.gravity_terms(chain, qdh))
+    per_leg = lumped[:, [2, 1, 0]] / 2.0  # hip, knee, ankle
+    order = np.hstack([per_leg, per_leg])
+    qs = q[:, [2, 1, 0]]
+    return {
+        "t": t,
+        "q": np.hstack([qs, qs]),
+        "qd": np.hstack([qd[:, [2, 1, 0]]] * 2),
+        "qdd": np.hstack([qdd[:, [2, 1, 0]]] * 2),
+        "tau": order,
+        "tau_static": np.hstack([static[:, [2, 1, 0]] / 2.0] * 2),
+        "tau_lumped": lumped,
     }

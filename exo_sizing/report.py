@@ -11,22 +11,17 @@ import numpy as np
 from exo_core.names import COORDINATES, FOOT_OF_LEG, JOINTS
 from exo_io.bagio import BagWriter, set_floats
 from exo_msgs_py import topics
-from exo_sizing.actuator_sizing import (
-    RPM,
+from exo_sizing.catalogue import RPM, SizingError, SizingSettings, load_actuators
+from exo_sizing.selection import (
     Candidate,
     JointSizing,
-    SizingError,
     SizingResult,
-    SizingSettings,
-    cycle_curves,
-    heel_strikes_from_force,
     leg_of,
-    load_actuators,
     motor_demand,
-    prefix_stats,
     select_motor_prefixes,
     size_actuators,
 )
+from exo_sizing.statistics import cycle_curves, heel_strikes_from_force, prefix_stats
 
 SIZING_MSG = topics.SIZING_MSG
 DEFAULT_ACTUATORS = Path(__file__).resolve().parents[1] / "config" / "actuators.yaml"

@@ -1,6 +1,6 @@
 """Motor search over a stream of samples, one chunk at a time (pure numpy).
 
-:func:`exo_sizing.actuator_sizing.select_motor` looks at every sample each time it runs.
+:func:`exo_sizing.selection.select_motor` looks at every sample each time it runs.
 A live sizing after every stride over the last two minutes would redo that for every kept
 sample (about 50 us each at 1 kHz with ``config/actuators.yaml``). Every requirement of a
 (motor, ratio) pair is a sum, a maximum or a minimum over the samples, so here each chunk of
@@ -8,7 +8,7 @@ samples is reduced once, when it is complete (:func:`demand_chunk`), and a selec
 run of consecutive chunks combines those reductions (:func:`select_chunks`): the cost of a
 sizing no longer grows with the history kept. The numbers are those of ``select_motor`` on
 the same samples, up to the order of the floating-point sums. The whole-record statistics
-(:func:`exo_sizing.actuator_sizing.joint_stats`) are combined the same way
+(:func:`exo_sizing.statistics.joint_stats`) are combined the same way
 (:func:`stats_chunk`, :func:`whole_stats`), except their percentiles, which need the samples.
 """
 
@@ -19,16 +19,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from exo_sizing.actuator_sizing import (
-    Arr,
-    JointStats,
-    Selection,
-    SizingError,
-    SizingSettings,
-    candidate,
-    choose,
-    interval_work,
-)
+from exo_sizing.catalogue import SizingError, SizingSettings
+from exo_sizing.selection import Arr, Selection, candidate, choose
+from exo_sizing.statistics import JointStats, interval_work
 
 
 @dataclass(frozen=True)

@@ -30,7 +30,7 @@ from exo_ros.suite import Suite  # noqa: E402
 from exo_sensors import gait_events as ge  # noqa: E402
 from exo_sensors import gait_phase as gp  # noqa: E402
 from exo_sizing import report as sr  # noqa: E402
-from exo_sizing.actuator_sizing import load_actuators  # noqa: E402
+from exo_sizing.catalogue import load_actuators  # noqa: E402
 
 from .conftest import by_name, collect  # noqa: E402
 

@@ -8,7 +8,7 @@ import pytest
 
 from exo_core.names import COORDINATES, JOINTS
 from exo_pipeline.live_steps import SizingStep
-from exo_sizing import actuator_sizing as az
+from exo_sizing import catalogue, selection, statistics
 from exo_sizing.report import DEFAULT_ACTUATORS
 from exo_sizing.streaming import demand_chunk, select_chunks, stats_chunk, whole_stats
 
@@ -19,7 +19,7 @@ REL = 1e-11
 
 @pytest.fixture(scope="module")
 def settings():
-    return az.load_actuators(DEFAULT_ACTUATORS)
+    return catalogue.load_actuators(DEFAULT_ACTUATORS)
 
 
 def _walk(n=6000, seed=3):
@@ -51,7 +51,7 @@ def _same(a, b):
 
 def _same_stats(a, b):
     """Whole-record statistics: sums to REL (their order differs), the rest exact."""
-    for f in dataclasses.fields(az.JointStats):
+    for f in dataclasses.fields(statistics.JointStats):
         x, y = getattr(a, f.name), getattr(b, f.name)
         if np.isnan(y):
             assert np.isnan(x), f.name
@@ -82,7 +82,7 @@ def test_chunked_whole_stats_equal_joint_stats(settings):
         k = bounds[first]
         got = whole_stats(stats[first:], t[k:], tau[k:], qd[k:])
         for j in range(6):
-            _same_stats(got[j], az.joint_stats(t[k:], tau[k:, j], qd[k:, j]))
+            _same_stats(got[j], statistics.joint_stats(t[k:], tau[k:, j], qd[k:, j]))
     assert got[5].duration == 0.0
 
 
@@ -100,7 +100,7 @@ def test_chunked_selection_equals_select_motor(settings, first):
     got = select_chunks(chunks[first:], settings)
     kinds = set()
     for j in range(6):
-        ref = az.select_motor(t[k:], tau[k:, j], qd[k:, j], qdd[k:, j], settings)
+        ref = selection.select_motor(t[k:], tau[k:, j], qd[k:, j], qdd[k:, j], settings)
         assert got[j].limiting_factor == ref.limiting_factor
         assert got[j].candidates == ref.candidates
         _same(got[j].chosen, ref.chosen)
@@ -110,9 +110,9 @@ def test_chunked_selection_equals_select_motor(settings, first):
 
 
 def test_chunk_combiners_need_chunks(settings):
-    with pytest.raises(az.SizingError):
+    with pytest.raises(catalogue.SizingError):
         select_chunks([], settings)
-    with pytest.raises(az.SizingError):
+    with pytest.raises(catalogue.SizingError):
         whole_stats([], np.zeros(0), np.zeros((0, 6)), np.zeros((0, 6)))
 
 
@@ -156,7 +156,7 @@ def test_sizing_step_history_is_whole_chunks_and_matches_size_actuators(settings
         qdd_k = np.array([rows[round(x, 9)][3][idx] for x in kt])
         events = {leg: np.array([s for s in hs if kt[0] <= s <= end])
                   for leg, hs in step.strikes.items()}  # fmt: skip
-        ref = az.size_actuators(kt, tau_k, qd_k, qdd_k, JOINTS, settings, events)
+        ref = selection.size_actuators(kt, tau_k, qd_k, qdd_k, JOINTS, settings, events)
         assert res.cycles == ref.cycles >= 1
         for a, b in zip(res.joints, ref.joints, strict=True):
             assert a.cycles == b.cycles
