@@ -25,8 +25,8 @@ sys.path.insert(0, str(ROOT))
 
 from exo_core.names import COORDINATES, JOINTS  # noqa: E402
 from exo_pipeline.live_steps import SizingStep  # noqa: E402
+from exo_pipeline.sizing_outputs import DEFAULT_ACTUATORS  # noqa: E402
 from exo_sizing.catalogue import load_actuators  # noqa: E402
-from exo_sizing.report import DEFAULT_ACTUATORS  # noqa: E402
 
 RATE = 1000.0
 STRIDE = 1.1  # s

@@ -10,7 +10,7 @@ Usage::
 The trial is OpenSim's example walk (``validation/opensim_subject01_walk``: IK at
 60 Hz, two force plates at 600 Hz) tiled ``--tiles`` times in time. OpenSim gets the tiled
 ``.mot`` files with the example's set-up (6 Hz low-pass on the coordinates); ``exo process``
-gets the same coordinates (mapped onto the planar model, :mod:`exo_pipeline.opensim`) and
+gets the same coordinates (mapped onto the planar model, :mod:`validation.opensim_subject01`) and
 plate wrenches as a contract bag, with a Butterworth 6 Hz config. Each is timed as a whole
 process, alternating, ``--runs`` times; the median ratio is printed. OpenSim runs in the
 interpreter ``--opensim-python`` (one with ``pip install opensim``; default this one) and is
@@ -68,7 +68,7 @@ def build_trial(folder: Path, tiles: int, out: Path) -> dict[str, Any]:
     """Tiled OpenSim files, the contract bag and its config in ``out``."""
     from exo_io.bagio import open_writer, set_floats, stamp_fields
     from exo_msgs_py import topics
-    from exo_pipeline import opensim as osm
+    from validation import opensim_subject01 as osm
 
     out.mkdir(parents=True, exist_ok=True)
     ik_h, ik_l, ik = _mot_rows(folder / "subject01_walk_IK.mot")
@@ -191,7 +191,7 @@ def stages(bag: Path, config: Path) -> None:
     from exo_pipeline import wearable_torques
     from exo_pipeline.gait_outputs import gait_outputs, write_gait
     from exo_pipeline.offline import load_trial, process_trial, write_outputs
-    from exo_sizing.report import write_result_sizing
+    from exo_pipeline.sizing_outputs import write_result_sizing
 
     cfg = load_config(config)
     marks = [("start", time.perf_counter())]

@@ -14,8 +14,8 @@ import argparse
 
 import numpy as np
 
-from exo_pipeline import opensim as osim
-from exo_pipeline.opensim import BODY_MASS, compare_subject01
+from validation import opensim_subject01 as osim
+from validation.opensim_subject01 import BODY_MASS, compare_subject01
 
 _RULES = ("vpp", "ren", "ren_vertical")
 _CASES = [(c, r, "estimated") for c in osim.CONTACT_SOURCES for r in _RULES]

@@ -121,7 +121,7 @@ def leg_rows(res: Any, mass: float, sizing: Any | None) -> list[dict[str, Any]]:
 def _sizing_by_joint(sizing: Any | None, mass: float) -> dict[str, dict[str, Any]]:
     if sizing is None:
         return {}
-    from exo_sizing.report import selection_rows, stats_rows
+    from exo_pipeline.sizing_outputs import selection_rows, stats_rows
 
     out: dict[str, dict[str, Any]] = {}
     for r in stats_rows(sizing, mass):

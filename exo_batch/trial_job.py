@@ -108,8 +108,8 @@ def _process(spec: TrialSpec, out: Path, fp: str, write_bag: bool, start: float
     from exo_io.bagio import BagError
     from exo_io.config import load_config
     from exo_pipeline.offline import process_bag, summary
+    from exo_pipeline.sizing_outputs import DEFAULT_ACTUATORS, sizing_from_result
     from exo_sizing.catalogue import SizingError, load_actuators
-    from exo_sizing.report import DEFAULT_ACTUATORS, sizing_from_result
 
     if not Path(spec.bag).exists():
         raise BagError(f"{spec.bag}: no such bag")

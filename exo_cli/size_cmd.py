@@ -20,8 +20,7 @@ from exo_io.bagio import bag_topics, read_bag
 from exo_io.config import load_config
 from exo_msgs_py import topics
 from exo_pipeline.offline import process_bag
-from exo_sizing.catalogue import SizingSettings, load_actuators
-from exo_sizing.report import (
+from exo_pipeline.sizing_outputs import (
     DEFAULT_ACTUATORS,
     heel_strikes,
     sizing_from_result,
@@ -29,6 +28,7 @@ from exo_sizing.report import (
     write_plots,
     write_report,
 )
+from exo_sizing.catalogue import SizingSettings, load_actuators
 from exo_sizing.selection import SizingResult, size_actuators
 
 TRUTH_ESTIMATE = topics.TRUTH_ESTIMATE

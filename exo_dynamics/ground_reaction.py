@@ -96,7 +96,7 @@ def smoothstep_share(tau: np.ndarray | float) -> np.ndarray:
     """Trailing foot's share of the current vertical force, ``1 - 3 tau^2 + 2 tau^3`` (split
     ``vpp``): not a published rule but the shape measured on OpenSim's subject01 walk (RMS
     0.04 from its three double supports, Ren's vertical STA 0.12; see
-    ``exo_pipeline.opensim.double_support_share``).
+    ``validation.opensim_subject01.double_support_share``).
     """
     x = np.clip(np.asarray(tau, float), 0.0, 1.0)
     return 1.0 - x * x * (3.0 - 2.0 * x)

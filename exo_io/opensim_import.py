@@ -21,11 +21,11 @@ from typing import Any
 
 import numpy as np
 
+from exo_core.names import COORDINATES
 from exo_dynamics.anthropometry import AnthropometryError, make_subject
-from exo_dynamics.model import COORDINATES
 from exo_io.bag_out import InputError, Series, write_series
+from exo_io.opensim_tables import OpenSimError, Table, read_table
 from exo_io.osim_subject import OsimError, OsimSubject, osim_subject, read_osim, subject_config
-from exo_pipeline.opensim import OpenSimError, Table, read_table
 
 OSIM_TO_WORLD = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
 """OpenSim ground axes to REP-103 world axes (a proper rotation)."""

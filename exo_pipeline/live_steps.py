@@ -1,6 +1,6 @@
 """Per-frame (causal) gait and sizing steps of the live nodes (no rclpy here).
 
-The offline pipeline (:mod:`exo_pipeline.gait_outputs`, :mod:`exo_sizing.report`)
+The offline pipeline (:mod:`exo_pipeline.gait_outputs`, :mod:`exo_pipeline.sizing_outputs`)
 sees a whole trial; these classes take one inverse-dynamics frame at a time (time,
 coordinates, velocities, accelerations, torques, foot loads) and call the same detectors of
 :mod:`exo_sensors` in the same order, so that replaying the offline frames through them gives
@@ -283,7 +283,7 @@ def sizing_fields(res: SizingResult) -> dict[str, Any]:
     """
     from types import SimpleNamespace
 
-    from exo_sizing.report import fill_message
+    from exo_pipeline.sizing_outputs import fill_message
 
     return dict(vars(fill_message(SimpleNamespace(), res)))
 

@@ -33,6 +33,7 @@ from exo_msgs_py.convert import ESTIMATE_FIELDS
 from exo_pipeline import plausibility, wearable_torques
 from exo_pipeline.gait_outputs import gait_outputs, write_gait
 from exo_pipeline.sensor_inputs import ImuTrial, SensorInputs
+from exo_pipeline.sizing_outputs import write_result_sizing
 from exo_pipeline.steps import (
     InputStats,
     JointInput,
@@ -45,7 +46,6 @@ from exo_pipeline.steps import (
     plate_buffers,
 )
 from exo_sensors.joint_filter import Estimate, butterworth_states
-from exo_sizing.report import write_result_sizing
 
 JOINT_STATE = topics.JOINT_STATE_MSG
 ESTIMATE = topics.ESTIMATE_MSG

@@ -41,6 +41,7 @@ from exo_pipeline.live_steps import (
     sizing_fields,
     sizing_worker,
 )
+from exo_pipeline.sizing_outputs import DEFAULT_ACTUATORS
 from exo_pipeline.steps import is_input_error
 from exo_ros.base import ExoNode
 from exo_ros.diagnostics import OK, WARN
@@ -48,7 +49,6 @@ from exo_ros.gait_phase_node import FRAMES, _time
 from exo_sensors import gait_events as ge
 from exo_sensors.joint_filter import Estimate
 from exo_sizing.catalogue import load_actuators
-from exo_sizing.report import DEFAULT_ACTUATORS
 
 NAME = "exo_actuator_sizing"
 BEHIND = 2.0  # s: a worker this far behind the frames is reported (WARN)

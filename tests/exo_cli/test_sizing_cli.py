@@ -13,10 +13,10 @@ from exo_io.bagio import read_bag
 from exo_io.config import parse_config
 from exo_msgs_py import topics
 from exo_pipeline.offline import process_bag
+from exo_pipeline.sizing_outputs import DEFAULT_ACTUATORS
 from exo_sim.gait_reference import normal_gait
 from exo_sim.walk_bag import SynthSettings, synth_config, write_synthetic
 from exo_sizing.catalogue import load_actuators
-from exo_sizing.report import DEFAULT_ACTUATORS
 
 S = SynthSettings(duration=4.5, plate_rate=500.0, noise_deg=0.0, noise_mm=0.0)
 STRIDE = normal_gait(S.speed_kmh, S.height).stride_time

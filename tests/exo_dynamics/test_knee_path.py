@@ -16,7 +16,7 @@ from exo_dynamics.inverse_dynamics import InverseDynamics
 from exo_dynamics.knee_path import KneePath, KneePathError
 from exo_dynamics.model import COORDINATES
 from exo_io.osim_subject import osim_subject, read_osim
-from exo_pipeline.opensim import data_dir
+from validation.opensim_subject01 import data_dir
 
 SUBJECT = osim_subject(read_osim(data_dir() / "subject01.osim")).subject
 

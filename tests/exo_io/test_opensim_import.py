@@ -28,8 +28,8 @@ from exo_io.config import load_config, parse_config
 from exo_io.opensim_import import import_opensim, read_loads
 from exo_io.osim_subject import OsimError, osim_subject, read_osim
 from exo_pipeline.offline import process_bag
-from exo_pipeline.opensim import JOINT_COLUMNS, data_dir, planar_mapping, read_table
-from exo_pipeline.opensim import read_osim as read_osim_planar
+from validation.opensim_subject01 import JOINT_COLUMNS, data_dir, planar_mapping, read_table
+from validation.opensim_subject01 import read_osim as read_osim_planar
 
 DATA = data_dir()
 REPO = Path(__file__).resolve().parents[2]

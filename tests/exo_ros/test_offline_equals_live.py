@@ -22,6 +22,7 @@ from sensor_msgs.msg import JointState  # noqa: E402
 
 from exo_io.config import parse_config  # noqa: E402
 from exo_msgs_py import topics  # noqa: E402
+from exo_pipeline import sizing_outputs as sr  # noqa: E402
 from exo_pipeline.gait_outputs import _FOOT, gait_outputs, kinematic_events  # noqa: E402
 from exo_pipeline.offline import load_trial, process_trial  # noqa: E402
 from exo_ros.base import stamp_seconds  # noqa: E402
@@ -29,7 +30,6 @@ from exo_ros.play import Player, read_raw  # noqa: E402
 from exo_ros.suite import Suite  # noqa: E402
 from exo_sensors import gait_events as ge  # noqa: E402
 from exo_sensors import gait_phase as gp  # noqa: E402
-from exo_sizing import report as sr  # noqa: E402
 from exo_sizing.catalogue import load_actuators  # noqa: E402
 
 from .conftest import by_name, collect  # noqa: E402

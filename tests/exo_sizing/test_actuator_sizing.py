@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
+from exo_pipeline.sizing_outputs import DEFAULT_ACTUATORS
 from exo_sim import sit_to_stand as sim_sts
 from exo_sizing import catalogue, selection, statistics
-from exo_sizing.report import DEFAULT_ACTUATORS
 
 F = 1.0  # Hz
 W = 2 * np.pi * F

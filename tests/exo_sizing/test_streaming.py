@@ -8,8 +8,8 @@ import pytest
 
 from exo_core.names import COORDINATES, JOINTS
 from exo_pipeline.live_steps import SizingStep
+from exo_pipeline.sizing_outputs import DEFAULT_ACTUATORS
 from exo_sizing import catalogue, selection, statistics
-from exo_sizing.report import DEFAULT_ACTUATORS
 from exo_sizing.streaming import demand_chunk, select_chunks, stats_chunk, whole_stats
 
 # Reordered sums of n <= 6,000 positive terms differ by at most n * eps relative (~1e-12);

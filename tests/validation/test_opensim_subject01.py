@@ -41,7 +41,7 @@ import hashlib
 import numpy as np
 import pytest
 
-from exo_pipeline.opensim import (
+from validation.opensim_subject01 import (
     BODY_MASS,
     compare_subject01,
     compare_subject01_estimated_grf,

@@ -46,7 +46,6 @@ import pinocchio as pin
 from scipy.interpolate import CubicSpline
 
 from exo_core import names
-from exo_core.errors import ExoError
 from exo_core.names import COORDINATES, FEET
 from exo_dynamics import ground_reaction as gr
 from exo_dynamics.anthropometry import FootGeometry, Subject, make_subject
@@ -54,6 +53,7 @@ from exo_dynamics.contact import Plate
 from exo_dynamics.inverse_dynamics import InverseDynamics, rnea_with_loads
 from exo_dynamics.model import FOOT_FRAMES, Biped, build_biped
 from exo_dynamics.urdf import subject_urdf
+from exo_io.opensim_tables import OpenSimError, Table, read_table
 from exo_pipeline import wearable_torques
 from exo_sensors.joint_filter import butterworth_states
 
@@ -77,66 +77,8 @@ RIGHT_STANCE = (0.618, 1.410)  # s, SOURCE.md gait events (vertical force > 20 N
 WINDOW = (0.5, 2.0)  # s, comparison window clear of the filter edges
 
 
-class OpenSimError(ExoError, ValueError):
-    """Raised for an OpenSim file that cannot be read or lacks what the mapping needs."""
-
-
-# --------------------------------------------------------------------------- .mot / .sto
-
-
 @dataclass(frozen=True)
-class Table:
-    """An OpenSim storage table: header key/values, column labels and the data (rows, cols)."""
-
-    header: dict[str, str]
-    labels: tuple[str, ...]
-    data: np.ndarray
-
-    @property
-    def time(self) -> np.ndarray:
-        """The ``time`` column (s)."""
-        return self["time"]
-
-    @property
-    def in_degrees(self) -> bool:
-        """True when the header says the angles are in degrees."""
-        return self.header.get("inDegrees", "no").strip().lower() == "yes"
-
-    def __getitem__(self, label: str) -> np.ndarray:
-        try:
-            return self.data[:, self.labels.index(label)]
-        except ValueError:
-            raise OpenSimError(f"no column {label!r}; columns: {self.labels}") from None
-
-
-def read_table(path: str | Path) -> Table:
-    """Read an OpenSim .mot/.sto file: header lines up to ``endheader``, then a tab- or
-    space-separated table whose first line holds the column labels.
-    """
-    lines = Path(path).read_text(encoding="utf-8").splitlines()
-    ends = [i for i, line in enumerate(lines) if line.strip().lower() == "endheader"]
-    if not ends:
-        raise OpenSimError(f"{path}: no 'endheader' line")
-    header: dict[str, str] = {}
-    for line in lines[:ends[0]]:
-        key, eq, val = line.partition("=")
-        if eq:
-            header[key.strip()] = val.strip()
-    body = [ln for ln in lines[ends[0] + 1:] if ln.strip()]
-    if not body:
-        raise OpenSimError(f"{path}: no column labels after 'endheader'")
-    labels = tuple(body[0].split())
-    try:
-        data = np.array([[float(x) for x in ln.split()] for ln in body[1:]], dtype=float)
-    except ValueError as exc:
-        raise OpenSimError(f"{path}: non-numeric value in the table ({exc})") from None
-    if data.ndim != 2 or data.shape[1] != len(labels):
-        raise OpenSimError(f"{path}: rows do not have {len(labels)} columns")
-    return Table(header, labels, data)
-
-
-@dataclass(frozen=True)
-class FootLoad:
+class OpenSimGrf:
     """One foot's ground reaction in OpenSim ground axes: force on the body (N), centre of
     pressure (m) and free torque (N m), each (T, 3).
     """
@@ -147,14 +89,14 @@ class FootLoad:
     torque: np.ndarray
 
 
-def read_grf(path: str | Path) -> dict[str, FootLoad]:
+def read_grf(path: str | Path) -> dict[str, OpenSimGrf]:
     """Read the GRF .mot; ``ground_*`` columns are the right foot, ``1_ground_*`` the left."""
     table = read_table(path)
     out = {}
     for foot, pre in GRF_PREFIX.items():
         cols = {k: np.column_stack([table[f"{pre}{k}{a}"] for a in "xyz"])
                 for k in ("force_v", "force_p", "torque_")}
-        out[foot] = FootLoad(table.time, cols["force_v"], cols["force_p"], cols["torque_"])
+        out[foot] = OpenSimGrf(table.time, cols["force_v"], cols["force_p"], cols["torque_"])
     return out
 
 
@@ -359,7 +301,7 @@ def virtual_plates(threshold: float = 1e-6) -> dict[str, Plate]:
 
 
 def plate_wrenches(
-    grf: dict[str, FootLoad], t: np.ndarray,
+    grf: dict[str, OpenSimGrf], t: np.ndarray,
 ) -> list[dict[str, tuple[np.ndarray, np.ndarray]]]:
     """GRF interpolated (linearly) to times ``t``, as each virtual plate's (force on the body,
     moment about the world origin) in REP-103 axes, one dict per time.
@@ -595,7 +537,7 @@ GRAVITY = names.GRAVITY
 
 
 def plate_intervals(
-    grf: dict[str, FootLoad], threshold: float = CONTACT_THRESHOLD,
+    grf: dict[str, OpenSimGrf], threshold: float = CONTACT_THRESHOLD,
 ) -> list[gr.ContactInterval]:
     """Stance intervals from the plates: vertical force above ``threshold`` (N)."""
     events = []
@@ -607,7 +549,7 @@ def plate_intervals(
 
 
 def double_support_share(
-    grf: dict[str, FootLoad], taus: tuple[float, ...] = DS_TAUS,
+    grf: dict[str, OpenSimGrf], taus: tuple[float, ...] = DS_TAUS,
     threshold: float = CONTACT_THRESHOLD,
 ) -> dict[str, np.ndarray]:
     """The trailing foot's measured vertical force through each complete double support.
