@@ -15,7 +15,7 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(PY) -m pytest -q
-	$(VENV)/bin/ruff check .
+	$(MAKE) --no-print-directory lint
 
 # Everyday tier: the numerical core, bag I/O, config and the offline pipeline; not the live
 # node suite, the real-data validation, the fuzz runs or the Dask cluster tests.
@@ -24,8 +24,12 @@ test-fast: $(STAMP)
 		--ignore=tests/fuzz
 	$(VENV)/bin/ruff check .
 
+# Style (ruff, with rclpy banned outside exo_ros), the import contracts (import-linter) and
+# the types (mypy) of the packages.
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
+	$(VENV)/bin/lint-imports
+	$(VENV)/bin/mypy
 
 # Rebuilt when missing or older than any set-up input.
 $(STAMP): $(SETUP_INPUTS)
@@ -39,5 +43,5 @@ msgs:
 	scripts/build_msgs.sh $(VENV)
 
 clean:
-	rm -rf $(VENV) build out .pytest_cache .ruff_cache *.egg-info
+	rm -rf $(VENV) build out .pytest_cache .ruff_cache .mypy_cache .import_linter_cache *.egg-info
 	find . -path ./.git -prune -o -name __pycache__ -type d -prune -exec rm -rf {} +

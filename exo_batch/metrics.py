@@ -79,7 +79,7 @@ def leg_rows(res: Any, mass: float, sizing: Any | None) -> list[dict[str, Any]]:
     for leg, sfx in LEG_SUFFIX.items():
         hs = heel_strikes(res, leg)
         strides = np.diff(hs)
-        stance = stance_fractions(hs, _toe_offs(res, leg)) if res.gait is not None else []
+        stance: Any = stance_fractions(hs, _toe_offs(res, leg)) if res.gait is not None else []
         row: dict[str, Any] = {
             "leg": leg,
             "frames": res.frames,

@@ -156,8 +156,8 @@ def cmd_import_opensense(args: argparse.Namespace) -> int:
     if args.window and not args.window[1] > args.window[0]:
         raise ConfigError("--window: END must be after START (s)")
     window = tuple(args.window) if args.window else None
-    facts = opensense.write_bag(args.out, accel, gyro, ori, belts, bt, window)  # type: ignore[arg-type]
-    cal = calibrate(*series_from_tables(accel, gyro, ori, window))  # type: ignore[arg-type]
+    facts = opensense.write_bag(args.out, accel, gyro, ori, belts, bt, window)
+    cal = calibrate(*series_from_tables(accel, gyro, ori, window))
     cal.notes[:0] = notes
     biped = build_biped(make_subject(args.mass, args.height))
     cfg = starter_config(args.mass, args.height, mounts_from_calibration(biped, cal), facts.belts)

@@ -242,8 +242,8 @@ def split(
         if support.toward_com:  # the force points at the centre of mass
             xc, zc = kin.com
             fx = fz * (xc - x) / zc
-        cop = np.array([x, kin.sole_y[foot], 0.0])
-        return {foot: FootLoad(np.array([fx, 0.0, fz]), cop)}
+        point = np.array([x, kin.sole_y[foot], 0.0])
+        return {foot: FootLoad(np.array([fx, 0.0, fz]), point)}
     trail, lead = support.feet
     fz_t = float(np.clip(support.trail_force[1], 0.0, max(fz, 0.0)))
     fx_t = float(support.trail_force[0])
@@ -261,7 +261,7 @@ def split(
         xc, zc = kin.com
         fx_f = {f: force[f][1] * (xc - cop[f]) / zc for f in (trail, lead)}
         rest = fx - sum(fx_f.values())
-        force = {f: (fx_f[f] + rest * force[f][1] / fz_safe, force[f][1]) for f in force}
+        force = {f: (float(fx_f[f] + rest * force[f][1] / fz_safe), force[f][1]) for f in force}
     return {
         f: FootLoad(
             np.array([force[f][0], 0.0, force[f][1]]), np.array([cop[f], kin.sole_y[f], 0.0])
@@ -360,11 +360,11 @@ def frame_torques(
                 sens = g(rnea, kin, _with(support, trail_force=tuple(tf))) - tau0
                 var_tau += sens**2 * fvar
         if support.share_std > 0:
-            tf = (
+            tf_share = (
                 support.trail_force[0] + support.share_std * w[0],
                 support.trail_force[1] + support.share_std * w[1],
             )
-            var_tau += (g(rnea, kin, _with(support, trail_force=tf)) - tau0) ** 2
+            var_tau += (g(rnea, kin, _with(support, trail_force=tf_share)) - tau0) ** 2
         var_tau += (g(rnea, kin, support, COP_STD) - tau0) ** 2
         if support.alt_trail_force is not None:  # rule ambiguity: anterior split unknown
             alt = _with(support, trail_force=support.alt_trail_force, toward_com=False)
@@ -381,7 +381,7 @@ def frame_torques(
 
 def _with(s: Support, **kw: object) -> Support:
     fields = {**s.__dict__, **kw}
-    return Support(**fields)  # type: ignore[arg-type]
+    return Support(**fields)
 
 
 def _contact_at(intervals: Sequence[ContactInterval], t: float) -> list[ContactInterval]:

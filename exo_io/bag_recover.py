@@ -140,8 +140,8 @@ def reindex(bag: Path) -> Path:
                         c.topic,
                         c.msgtype,
                         c.digest or _type_hash(ts, c.msgtype),
-                        c.ext.serialization_format,
-                        dump_qos_v9(c.ext.offered_qos_profiles),
+                        c.ext.serialization_format,  # type: ignore[union-attr]  # rosbag2 only
+                        dump_qos_v9(c.ext.offered_qos_profiles),  # type: ignore[union-attr]
                     ),
                 )
                 rec.count += c.msgcount
@@ -226,7 +226,7 @@ def _parse(op: int, body: bytes) -> Any:
             return Message.read(stream, len(body))
         rec = {_OP_HEADER: Header, _OP_SCHEMA: Schema, _OP_CHANNEL: Channel, _OP_CHUNK: Chunk}[
             op
-        ].read(stream)
+        ].read(stream)  # type: ignore[attr-defined]  # each record class has read()
     except _CorruptError:
         raise
     except Exception as exc:

@@ -50,7 +50,7 @@ MAX_BYTES = 2_000_000_000
 def axis_map(text: str) -> np.ndarray:
     """``world = R @ lab`` from ``"x,y,z"``-style text: the signed lab axis of each world axis."""
     parts = [p.strip().lower() for p in text.split(",")]
-    rows = []
+    rows: list[Any] = []
     for p in parts:
         sign = -1.0 if p.startswith("-") else 1.0
         axis = p.lstrip("+-")

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Collection
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -46,7 +47,7 @@ def read(file: Path, topics: Collection[str] | None
                 return None
             if topics is None or ch.topic in topics:
                 keys[cid] = (ch.topic, schema.name)
-        cols: dict[int, list[tuple[np.ndarray, int, np.ndarray, np.ndarray, np.ndarray]]] = {}
+        cols: dict[int, list[tuple[Any, ...]]] = {}
         for chunk in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
             fh.seek(chunk.chunk_start_offset + 9 + 40)  # opcode, length, chunk header
             data = fh.read(chunk.compressed_size)
@@ -64,7 +65,9 @@ def read(file: Path, topics: Collection[str] | None
                         (log_ns, chunk.chunk_start_offset, offsets, lengths,
                          _extract(buf, offsets, lengths)))
             del data, buf  # only the message bytes are kept, chunk by chunk
-    out = {key: (np.zeros(0, np.int64), [], b"") for key in keys.values()}
+    out: dict[tuple[str, str], tuple[np.ndarray, list[int], bytes]] = {
+        key: (np.zeros(0, np.int64), [], b"") for key in keys.values()
+    }
     for cid in list(cols):
         out[keys[cid]] = _join(cols.pop(cid))
     return out

@@ -64,7 +64,7 @@ def read_loads(path: str | Path) -> list[ExternalForce]:
     """
     path = Path(path)
     root = _read_xml(path)
-    out = []
+    out: list[Any] = []
     for ef in root.iter("ExternalForce"):
         name = ef.get("name", "")
         if (ef.findtext("isDisabled") or "false").strip().lower() == "true":

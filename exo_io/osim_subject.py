@@ -274,11 +274,10 @@ def _poses_from_pelvis(model: OsimModel, values: dict[str, float]) -> dict[str, 
 def _lump(parts: list[tuple[float, np.ndarray, np.ndarray]]) -> tuple[float, np.ndarray,
                                                                       np.ndarray]:
     """(mass, COM, inertia about the COM) of rigidly joined parts given in one frame."""
-    mass = sum(m for m, _, _ in parts)
-    com = sum(m * c for m, c, _ in parts) / mass
-    inertia = sum(i + m * (float(np.dot(c - com, c - com)) * np.eye(3) - np.outer(c - com,
-                                                                                 c - com))
-                  for m, c, i in parts)
+    mass = float(sum(m for m, _, _ in parts))
+    com = np.sum([m * c for m, c, _ in parts], axis=0) / mass
+    inertia = np.sum([i + m * (float(np.dot(c - com, c - com)) * np.eye(3)
+                               - np.outer(c - com, c - com)) for m, c, i in parts], axis=0)
     return mass, com, inertia
 
 

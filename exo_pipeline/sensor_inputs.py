@@ -160,7 +160,7 @@ class ImuCollector:
             st.reject(topic, reason)
             return
         st.used[topic] += 1
-        self.samples.append((t, seg, ImuReading(gyro, accel, quat)))  # type: ignore[arg-type]
+        self.samples.append((t, seg, ImuReading(gyro, accel, quat)))
 
     def steps(self, tolerance: float) -> list[tuple[float, dict[str, ImuReading]]]:
         """Fusion steps: readings within ``tolerance`` s of a step's first stamp (one per

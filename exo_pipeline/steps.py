@@ -290,11 +290,11 @@ class JointInput:
         kept: list[tuple[float, np.ndarray]] = []
         jumps: dict[int, str] = {}
         for tk, p in zip(t.tolist(), positions, strict=True):
-            z = self.parse(tk, names, p)
-            if z is not None:
+            zk = self.parse(tk, names, p)
+            if zk is not None:
                 if self.guard.resumed:
                     jumps[len(kept)] = self.guard.resumed
-                kept.append((tk, z))
+                kept.append((tk, zk))
         return (np.array([tk for tk, _ in kept]),
                 np.array([z for _, z in kept]).reshape(-1, len(COORDINATES)), jumps)
 

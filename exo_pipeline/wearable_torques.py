@@ -220,8 +220,10 @@ def estimate_torques(
     """
     t = np.array([e.t for e in ests])
     q, qd, qdd = (np.array([getattr(e, a) for e in ests]) for a in ("q", "qd", "qdd"))
-    var = tuple(np.array([getattr(e, a) for e in ests]) for a in ("var_q", "var_qd", "var_qdd"))
-    if not all(np.all(np.isfinite(v)) for v in var):
+    var: tuple[np.ndarray, ...] | None = tuple(
+        np.array([getattr(e, a) for e in ests]) for a in ("var_q", "var_qd", "var_qdd")
+    )
+    if not all(np.all(np.isfinite(v)) for v in var or ()):
         var = None  # e.g. Butterworth: no variances -> contact term only
     evs = contact_events(biped, t, q) if events is None else events
     iv = intervals(evs, hs_delay, to_lead)

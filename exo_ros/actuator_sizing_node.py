@@ -116,7 +116,7 @@ class ActuatorSizingNode(ExoNode):
         self.stats.used[FRAMES] += 1
         self._last_frame, self._idle_done = (time.monotonic(), stamp), False
         if self.step is None:
-            self._batch.append((est.t, out.tau, est.qd, est.qdd, *fz))
+            self._batch.append((est.t, out.tau, est.qd, est.qdd, fz[0], fz[1]))
             return
         try:
             done = self.step.step(

@@ -175,7 +175,9 @@ class ExoNode(Node):
 
         gaps = SequenceGaps(self.stats, topic, writers)
         events = SubscriptionEventCallbacks(
-            message_lost=lambda st: self._lost(topic, int(st.total_count_change), writers())
+            message_lost=lambda st: self._lost(
+                topic, int(st.total_count_change), writers()  # type: ignore[attr-defined]
+            )
         )
         sub = self.create_subscription(
             msg_type,

@@ -147,7 +147,7 @@ class InverseDynamicsNode(ExoNode):
         self._last_frame = time.monotonic()
         self.pub = self.create_publisher(JointState, topics.JOINT_TORQUES, self.output_qos)
         self._torques_cdr = NamedArraysCdr(TORQUE_NAMES, 3)  # the torque message as CDR bytes
-        self.estimate_sub = self.create_subscription(
+        self.estimate_sub: Any = self.create_subscription(
             JointStateEstimate, self.input_topic, self.on_estimate, self.output_qos
         )
         for name in plates:

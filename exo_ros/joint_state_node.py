@@ -173,7 +173,7 @@ class JointStateNode(ExoNode):
                 names, position = tuple(msg.name), np.array(msg.position, float)
             stamp = Time(sec=sec, nanosec=nanosec)
             t = stamp_seconds(stamp)
-            z = self.joints.parse(t, names, position)
+            z = self.joints.parse(t, names, list(position))
             if z is None:
                 return
             est = self._filter(t, z, self.joints.guard.resumed)

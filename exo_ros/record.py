@@ -137,7 +137,7 @@ class _Sqlite3Bag:
         self.pending += 1
 
     def flush(self) -> None:
-        self._writer.storage.conn.commit()  # the Sqlite3Writer's connection
+        self._writer.storage.conn.commit()  # type: ignore[union-attr]  # the Sqlite3Writer
         self.pending = 0
 
     def close(self) -> None:

@@ -150,7 +150,7 @@ def install_signal_handlers(stop: Callable[..., None]) -> dict[int, Any]:
     def handler(signum: int, _frame: FrameType | None) -> None:
         stop(signum)
 
-    old = {}
+    old: dict[int, Any] = {}
     for sig in (signal.SIGINT, signal.SIGTERM):
         old[sig] = signal.signal(sig, handler)
     return old

@@ -39,6 +39,7 @@ Methods and sources
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -128,7 +129,7 @@ class PlateContactDetector:
 
 
 def detect_plate_events(
-    t: np.ndarray, fz: np.ndarray, leg: str, **kwargs: float
+    t: np.ndarray, fz: np.ndarray, leg: str, **kwargs: Any
 ) -> list[GaitEvent]:
     """Run :class:`PlateContactDetector` over a whole record."""
     det = PlateContactDetector(leg, **kwargs)
@@ -252,7 +253,7 @@ class ShankGyroDetector:
 
 
 def detect_gyro_events(
-    t: np.ndarray, omega: np.ndarray, leg: str, **kwargs: float
+    t: np.ndarray, omega: np.ndarray, leg: str, **kwargs: Any
 ) -> list[GaitEvent]:
     """Run :class:`ShankGyroDetector` over a whole record."""
     det = ShankGyroDetector(leg, **kwargs)

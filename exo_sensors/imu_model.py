@@ -66,7 +66,7 @@ class Mount:
         rpy = np.asarray(cfg.get("rpy", (0.0, 0.0, 0.0)), dtype=float)
         if pos.shape != (3,) or rpy.shape != (3,) or not np.all(np.isfinite([*pos, *rpy])):
             raise ImuModelError(f"sensors.imu.{segment}: position and rpy must be 3 numbers")
-        return cls(segment, rpy_matrix(rpy), pos)
+        return cls(segment, rpy_matrix(rpy.tolist()), pos)
 
     def to_config(self) -> dict[str, list[float]]:
         """The config form of this mounting."""

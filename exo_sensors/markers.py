@@ -27,6 +27,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -80,14 +81,15 @@ class MarkerMap:
             if set(over) - set(ROLES):
                 raise MarkerError(f"markers.{key}: unknown roles {sorted(set(over) - set(ROLES))}")
             legs[side].update({str(k): str(v) for k, v in over.items()})
-        pelvis = tuple(str(n) for n in cfg.get("pelvis", base.pelvis))  # type: ignore[union-attr]
+        names: Any = cfg.get("pelvis", base.pelvis)
+        pelvis = tuple(str(n) for n in names)
         if len(pelvis) != 3:
             raise MarkerError("markers.pelvis: give [right ASIS, left ASIS, sacrum]")
         keys = ("knee_width", "ankle_width", "max_gap")
         vals = {k: float(cfg.get(k, getattr(base, k))) for k in keys}  # type: ignore[arg-type]
         if not all(np.isfinite(v) and v > 0 for v in vals.values()):
             raise MarkerError("markers: knee_width, ankle_width and max_gap must be positive")
-        return cls(pelvis, legs, **vals)  # type: ignore[arg-type]
+        return cls(pelvis, legs, **vals)
 
     @property
     def names(self) -> list[str]:
@@ -147,8 +149,8 @@ def reconstruct(mmap: MarkerMap, pos: Mapping[str, np.ndarray]) -> np.ndarray:
     pel = [get(n) for n in mmap.pelvis]
     hips: dict[str, np.ndarray] = {}
     tilt = None
-    if all(p is not None for p in pel):
-        rasi, lasi, sacr = pel  # type: ignore[misc]
+    rasi, lasi, sacr = pel
+    if rasi is not None and lasi is not None and sacr is not None:
         hips = hip_centres(rasi, lasi, sacr)
         fwd = 0.5 * (rasi + lasi) - sacr
         tilt = float(np.arctan2(fwd[2], fwd[0]))

@@ -192,9 +192,10 @@ class ForwardDynamics:
             a4 = rhs(t + dt, q4, v4)
             q = q + dt / 6.0 * (v1 + 2 * v2 + 2 * v3 + v4)
             v = v + dt / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4)
+        arr = {key: np.array(val) for key, val in rows.items()}
         rec = Record(
-            t=np.arange(len(rows["q"])) * dt,
-            **{key: np.array(val) for key, val in rows.items()},
+            t=np.arange(len(rows["q"]), dtype=float) * dt, q=arr["q"], v=arr["v"], a=arr["a"],
+            tau=arr["tau"],
             forces={n: np.array(x) for n, x in frc.items()},
             points={n: np.array(x) for n, x in pts.items()},
         )

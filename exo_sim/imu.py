@@ -46,7 +46,9 @@ class ImuSimError(ExoError, ValueError):
 class Kinematics(Protocol):
     """What the simulator needs of a trial: coordinates at any times and the gait pattern."""
 
-    pattern: GaitPattern
+    @property
+    def pattern(self) -> GaitPattern:
+        """The trial's gait pattern (cycle timing)."""
 
     def coordinates(self, t: np.ndarray, deriv: int = 0) -> np.ndarray:
         """(n, 9) coordinates in ``COORDINATES`` order (or their time derivatives)."""

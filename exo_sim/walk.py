@@ -133,8 +133,8 @@ def treadmill_kinematics(
         np.mean([pin.centerOfMass(model, data, biped.to_pin(q[0]))[2]])
     )
     omega2 = names.GRAVITY / z0
-    k = np.arange(n // 2 + 1)
-    pendulum = omega2 / (omega2 + (2 * np.pi * k / pattern.stride_time) ** 2)
+    harmonic = np.arange(n // 2 + 1)
+    pendulum = omega2 / (omega2 + (2 * np.pi * harmonic / pattern.stride_time) ** 2)
     x = np.zeros(n)
     for _ in range(8):
         cop = _rolling_cop(pts, share, progress, x)

@@ -81,9 +81,10 @@ def _margin(avail: float | Arr, req: float | Arr) -> float:
 def motor_demand(tau: ArrayLike, qd: ArrayLike, qdd: ArrayLike, motor: Motor, ratio: float,
                  efficiency: float, settings: SizingSettings) -> tuple[Arr, Arr]:
     """Motor torque and speed time series for a pair (see the module docstring)."""
-    tau, qd, qdd = (np.nan_to_num(np.asarray(x, dtype=float)) for x in (tau, qd, qdd))
-    tau_m = settings.safety_factor * tau / (ratio * efficiency) + motor.rotor_inertia * ratio * qdd
-    return tau_m, settings.speed_factor * ratio * qd
+    tau_a, qd_a, qdd_a = (np.nan_to_num(np.asarray(x, dtype=float)) for x in (tau, qd, qdd))
+    tau_m = (settings.safety_factor * tau_a / (ratio * efficiency)
+             + motor.rotor_inertia * ratio * qdd_a)
+    return tau_m, settings.speed_factor * ratio * qd_a
 
 
 def evaluate(t: ArrayLike, tau: ArrayLike, qd: ArrayLike, qdd: ArrayLike, motor: Motor,
@@ -113,11 +114,11 @@ def _prefix_candidates(t: ArrayLike, tau: ArrayLike, qd: ArrayLike, qdd: ArrayLi
     running sums, maxima and minima (one pass however many prefixes).
     """
     t = np.asarray(t, dtype=float)
-    tau, qd, qdd = (np.nan_to_num(np.asarray(x, dtype=float)) for x in (tau, qd, qdd))
+    tau_a, qd_a, qdd_a = (np.nan_to_num(np.asarray(x, dtype=float)) for x in (tau, qd, qdd))
     eta = motor.efficiency if motor.efficiency is not None else settings.efficiency
     r = np.asarray(ratios, dtype=float)[:, None]
-    tau_m = settings.safety_factor * tau / (r * eta) + motor.rotor_inertia * r * qdd
-    w_m = settings.speed_factor * r * qd
+    tau_m = settings.safety_factor * tau_a / (r * eta) + motor.rotor_inertia * r * qdd_a
+    w_m = settings.speed_factor * r * qd_a
     abs_tau = np.abs(tau_m)
     sq = tau_m**2
     energy = np.concatenate(

@@ -36,6 +36,11 @@ class JointStats:
     duration: float  # s
 
 
+def empty_stats() -> JointStats:
+    """Statistics of a stretch without a finite sample: NaN everywhere, duration 0."""
+    return JointStats(**{f.name: float("nan") for f in fields(JointStats)} | {"duration": 0.0})
+
+
 _stat_values = operator.attrgetter(*(f.name for f in fields(JointStats)))  # JointStats -> tuple
 
 
@@ -79,8 +84,7 @@ def joint_stats(t: ArrayLike, tau: ArrayLike, qd: ArrayLike) -> JointStats:
     ok = np.isfinite(t) & np.isfinite(tau) & np.isfinite(qd)
     t, tau, qd = t[ok], tau[ok], qd[ok]
     if t.size == 0:
-        nan = float("nan")
-        return JointStats(*([nan] * 14), duration=0.0)
+        return empty_stats()
     p = tau * qd
     span = float(t[-1] - t[0])
     pos_w, neg_w = _clipped_work(t, p)
@@ -138,7 +142,7 @@ def prefix_stats(t: ArrayLike, tau: ArrayLike, qd: ArrayLike, ks: Sequence[int]
     for k in ks:
         m = int(count[min(max(int(k), 0), count.size - 1)])
         if m == 0:
-            out.append(JointStats(*([float("nan")] * 14), duration=0.0))
+            out.append(empty_stats())
             continue
         span = float(t[m - 1] - t[0])
         pos_w, neg_w = float(sums["pos"][m - 1]), float(sums["neg"][m - 1])

@@ -21,7 +21,7 @@ import numpy as np
 
 from exo_sizing.catalogue import SizingError, SizingSettings
 from exo_sizing.selection import Arr, Selection, candidate, choose
-from exo_sizing.statistics import JointStats, interval_work
+from exo_sizing.statistics import JointStats, empty_stats, interval_work
 
 
 @dataclass(frozen=True)
@@ -170,15 +170,15 @@ def whole_stats(chunks: Sequence[StatsChunk], t: Arr, tau: Arr, qd: Arr) -> list
     for j in range(first.shape[2]):
         k = np.flatnonzero(np.isfinite(first[:, 0, j]))  # chunks with finite samples
         if k.size == 0:
-            nan = float("nan")
-            out.append(JointStats(*([nan] * 14), duration=0.0))
+            out.append(empty_stats())
             continue
         a, b = last[k[:-1], :, j], first[k[1:], :, j]  # the joining intervals
         dt = b[:, 0] - a[:, 0]
         lead_pos, lead_neg = interval_work(a[:, 1] * a[:, 2], b[:, 1] * b[:, 2], dt)
-        energy = sum(chunks[i].energy[j] for i in k) + np.sum(0.5 * (a[:, 1]**2 + b[:, 1]**2) * dt)
-        pos_w = float(sum(chunks[i].pos[j] for i in k) + lead_pos.sum())
-        neg_w = float(sum(chunks[i].neg[j] for i in k) + lead_neg.sum())
+        ks = [int(i) for i in k]
+        energy = sum(chunks[i].energy[j] for i in ks) + np.sum(0.5 * (a[:, 1]**2 + b[:, 1]**2) * dt)
+        pos_w = float(sum(chunks[i].pos[j] for i in ks) + lead_pos.sum())
+        neg_w = float(sum(chunks[i].neg[j] for i in ks) + lead_neg.sum())
         span = float(last[k[-1], 0, j] - first[k[0], 0, j])
         x, v = np.abs(tau[:, j]), np.abs(qd[:, j])
         ok = np.isfinite(t) & np.isfinite(x) & np.isfinite(v)

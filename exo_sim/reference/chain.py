@@ -47,7 +47,8 @@ def rot(phi: float) -> NDArray[np.float64]:
 
 def cross2(r: ArrayLike, f: ArrayLike) -> float:
     """Planar moment about -y of force ``f`` applied at arm ``r`` (both (x, z))."""
-    return float(r[0] * f[1] - r[1] * f[0])
+    ra, fa = np.asarray(r, dtype=float), np.asarray(f, dtype=float)
+    return float(ra[0] * fa[1] - ra[1] * fa[0])
 
 
 @dataclass(frozen=True)

@@ -133,7 +133,8 @@ def swing_leg_dynamics(
     A1, A2, A3 = f1 + th.com_angle, f2 + sh.com_angle, f3 + ft.com_angle
     w1d, w2d = pd[0], pd[1]
     w3d = pd[2] if nlinks == 3 else 0.0
-    gx, gz = float(hip_acc[0]), float(hip_acc[1]) + g  # gamma = H'' + (0, g)
+    acc = np.asarray(hip_acc, dtype=float)
+    gx, gz = float(acc[0]), float(acc[1]) + g  # gamma = H'' + (0, g)
 
     def w(a: float) -> float:
         return gx * np.cos(a) + gz * np.sin(a)
