@@ -1,55 +1,7 @@
 """Ground reaction from the floating-base dynamics, split between the feet, and joint torques
 with a linearised uncertainty: joint torques through the whole gait cycle without plates.
 
-Method
-------
-* **Total ground wrench.** The three base rows (pelvis_x, pelvis_z, pelvis_tilt) of the
-  free-floating equations of motion, ``S^T w = RNEA_base(q, qd, qdd)``, give the planar ground
-  wrench ``w = (Fx, Fz, My)`` (force and moment about the world origin, world axes) that the
-  ground must supply; ``S`` holds the base columns of any body's world Jacobian (identical for
-  every body of the tree).
-* **Single support.** The whole wrench acts on the foot in contact; its centre of pressure
-  (COP) on the floor (z = 0) is ``x = -My / Fz``, so nothing is assumed.
-* **Double support.** Indeterminate. The trailing foot's force follows the smooth transition
-  assumption (STA) of Ren L, Jones RK, Howard D, "Whole body inverse dynamics over a complete
-  gait cycle based only on measured kinematics", J Biomech 41(12):2750-2759, 2008
-  (doi:10.1016/j.jbiomech.2008.06.001, PMID 18672243): from its value at the leading heel
-  strike ``F(t_hs)`` it decays as ``F_trail(t) = F(t_hs) f(tau)``, ``tau = (t - t_hs) / T_ds``,
-  with ``f(tau) = exp(-(2 tau)^3)`` for the vertical force and ``f_x(tau) = k1 exp(-(2 (tau -
-  1/3))^2) - 2 k2 tau`` (``k1 = exp(4/9)``, ``k2 = k1 exp(-16/9) / 2``; f_x(0) = 1, f_x(1) = 0)
-  for the anterior force (the functions as implemented by OpenSimRT's GRFMPrediction, which
-  cites the paper); the leading foot carries the rest, ``F - F_trail`` (split ``ren``;
-  ``ren_vertical`` applies the vertical share to the whole force).
-* **Double support, split ``vpp`` (the default).** The trailing foot's share of the current
-  vertical force falls as ``1 - 3 tau^2 + 2 tau^3`` (the shape measured on OpenSim's subject01
-  walk, which Ren's vertical STA unloads too early), and each foot's fore-aft force points
-  from its COP at the centre of mass, ``Fx_f = Fz_f (x_com - x_cop,f) / z_com``, the small
-  remainder of the total ``Fx`` shared by vertical load: the virtual-pivot-point observation
-  that walking ground reactions point at a point at or above the centre of mass, used to
-  predict GRF from kinematics by Wagner H, Schmitz O, Bostrom KJ, "The virtual pivot point
-  concept improves predictions of ground reaction forces", Front Bioeng Biotechnol
-  12:1286644, 2024 (doi:10.3389/fbioe.2024.1286644); here the pivot is put at the centre of
-  mass (no height tuned). On subject01 it beats both Ren rules at every joint (docs/wearable.md).
-* **COP in double support (rolling foot).** Nominal COPs roll along each foot's heel-toe line:
-  the trailing one from its single-support COP at ``t_hs`` to the toe at ``t_to``, the leading
-  one from the heel at ``t_hs`` to its own single-support COP at ``t_to``; both are then
-  shifted by one common amount so the total moment ``My`` is met (the vertical-load weighted
-  least-squares correction). The shares and COPs are continuous with single support at both
-  ends of double support.
-* **Uncertainty.** ``tau = G(q, RNEA(q, qd, qdd))`` is linearised at the estimate:
-  ``dG/dq`` by forward differences, ``dRNEA/dq, dRNEA/dqd`` from Pinocchio's RNEA derivatives
-  and ``dRNEA/dqdd = M(q)``; the joint-state variances (per coordinate, cross-covariances not
-  available in :class:`exo_sensors.joint_filter.Estimate`) are propagated to the torque
-  variance, plus the variance of the total wrench at ``t_hs`` that the STA carries through
-  double support. Contact-assumption terms are added in double support (independent, 1
-  sigma each): the trailing vertical share moved by the spread between the STA and a linear
-  transfer ``1 - tau`` combined with the event-timing error ``sigma_t`` times the STA's
-  slope; the leading nominal COP moved by ``COP_STD``; and the difference between the two
-  anterior rules (Ren's anterior STA and the vertical share applied to the whole force),
-  since the fore-aft split is the least determined part.
-
-Contact comes from heel-strike / toe-off times (:class:`ContactInterval`, e.g. from the
-gait-event detectors); nothing here knows how the walk was generated.
+Method and sources: ``docs/methods.md`` (Ground reaction without plates).
 """
 
 from __future__ import annotations

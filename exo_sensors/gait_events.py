@@ -1,39 +1,6 @@
 """Gait events per leg from force plates, a shank gyroscope or model foot kinematics.
 
-Every detector is causal: ``step(t, ...)`` takes one sample and returns the events confirmed
-by it (usually none). An event carries the time it happened (``time``) and the time it was
-confirmed (``detected``); ``latency = detected - time`` is the live delay (negative when the
-detector predicts the event). Offline functions may refine with hindsight.
-
-Event names are those of ``exo_msgs/GaitEvent`` and seed 003's eight events: heel strike,
-foot flat, mid stance, heel off, toe off, acceleration (begins as the foot leaves the ground,
-so emitted at toe off), mid swing, deceleration (start of terminal swing).
-
-Methods and sources
--------------------
-* Plates: vertical force threshold with hysteresis (contact when Fz rises through ``on``, off
-  when it falls through ``off``), crossing times interpolated linearly between samples.
-  Latency: at most one plate sample. A threshold necessarily reports contact after the true
-  first touch (the force needs time to reach it) and toe off before the last touch;
-  :func:`refine_plate_events` walks back/forward to the noise floor with hindsight.
-* Shank gyroscope (medio-lateral angular rate, + = shank rotating forward, as in swing):
-  mid swing at the large positive peak of the rate (Aminian K et al., J Biomech 35:689-699,
-  2002; peak threshold as Salarian A et al., IEEE TBME 51:1434-1443, 2004); initial contact
-  at the positive-to-negative zero crossing that follows it and toe off at the
-  negative-to-positive crossing that precedes the swing peak (the zero-crossing heuristics
-  of Gouwanda D, Gopalai AA, Med Eng Phys 37(2):219-225, 2015, real-time).
-  Each rule has a systematic bias against contact (footswitch) timing; Catalfamo P et al.,
-  Sensors 10:5683-5702 (2010) report about -25 ms IC and up to 75 ms FO. ``hs_delay`` and
-  ``to_lead`` (fractions of the current stride time) correct those biases and can be fitted
-  on a calibration trial with :func:`calibrate_offsets` against plates.
-* Foot kinematics (joint angles only): Zeni JA, Richards JG, Higginson JS, Gait Posture
-  27:710-714 (2008): heel strike at the maximum of heel x minus pelvis x, toe off at the
-  minimum of toe x minus pelvis x; feet adjacent (mid swing, and mid stance of the other leg,
-  seed 003) where the two ankles pass; tibia vertical (deceleration, Perry & Burnfield,
-  *Gait Analysis*, 2nd ed., 2010) where the swing shank's absolute angle crosses zero; foot
-  flat and heel off from the foot's pitch (flat within ``flat_tol`` after heel strike, heel
-  off when it drops below ``-flat_tol``). Extrema are confirmed after a ``hysteresis``
-  change, so the latency is the time the signal takes to move that far past its extremum.
+Method and sources: ``docs/methods.md`` (Gait events).
 """
 
 from __future__ import annotations

@@ -1,59 +1,6 @@
 """Reference normal walking gait as smooth periodic functions with exact derivatives.
 
-Every curve is a truncated Fourier series in the cycle fraction ``f`` (0 = right heel strike),
-so angle, velocity and acceleration are the same function and its exact analytic derivatives:
-a synthetic trial built from them has exact inverse-dynamics torques.
-
-Signs follow the DESIGN.md topic contract: hip flexion +, knee flexion +, ankle dorsiflexion +,
-``pelvis_tilt`` + = posterior tilt, all zero = upright stance. Units: radians (degrees appear
-only in the key-point tables below).
-
-Sources and what was taken from each
-------------------------------------
-Joint angles. No tabulated ensemble average (Winter 2009 appendix, Kadaba et al. 1990) could
-be retrieved, so the curves are periodic cubic splines through the *key points of normal gait
-at natural cadence* given in the tables ``_HIP``, ``_KNEE``, ``_ANKLE``: the commonly quoted
-values of the normal sagittal curves shown in Winter DA, *Biomechanics and Motor Control of
-Human Movement*, 4th ed. (2009); Kadaba MP, Ramakrishnan HK, Wootten ME, J Orthop Res
-8:383-392 (1990); Perry J, Burnfield JM, *Gait Analysis*, 2nd ed. (2010). They were neither
-transcribed from a table nor checked against those texts here; treat them as approximations
-of the published mean curves (errors of a few degrees and a few % of cycle are plausible):
-
-* hip: +30 deg at heel strike, peak extension -10 deg at 52 %, peak flexion +35 deg near 85 %;
-* knee: 5 deg at heel strike, loading-response peak 18 deg at 15 %, 5 deg at 40 %,
-  swing peak 60 deg near 72 %;
-* ankle: 0 at heel strike, -5 deg at 7 %, +10 deg dorsiflexion at 45 %, -18 deg
-  plantarflexion at toe off (62 %), about 0 through mid/late swing (sources report ankle
-  plantarflexion positive in places; converted here to dorsiflexion positive);
-* pelvis tilt: a pure second harmonic, +-2 deg (4 deg excursion), most posterior at 15 % and
-  65 % (after each double support), most anterior at 40 % and 90 %; zero mean because the
-  model's pelvis is upright at zero (the clinical ~10 deg anterior-tilt offset of marker-based
-  pelvis frames is not part of this model). Assumption within the "few degrees" reported.
-
-The hip values are clinical, pelvis-referenced angles; with ``pelvis_tilt`` near zero the
-thigh's absolute angle equals the hip angle.
-
-Speed dependence (3-7 km/h):
-
-* stride time from the walk ratio W = step length / cadence, invariant over a wide speed
-  range (Sekiya N, Nagasaki H, Gait Posture 7:225-227, 1998; constancy breaks below about
-  62 m/min = 3.7 km/h according to the study at PMC5430280). Then v = W c^2 / 60 and
-  c = sqrt(60 v / W). W is taken from the young-male sample on clinicalgaitanalysis.com
-  ("Stance phase duration: normative values": height 1.728 m, stride 1.36 m, 1.26 m/s, i.e.
-  step 0.68 m at 111.2 steps/min, W = 0.00612 m/(steps/min)) and scaled with stature
-  (assumption: step length proportional to height). For 1.78 m at 5 km/h: 1.04 s, 1.45 m.
-  Below ~3.7 km/h real walk ratios rise (longer, slower steps), so 3 km/h is the edge of
-  validity.
-* stance fraction: slope of the regression of Kirtley C, Whittle MW, Jefferson RJ,
-  J Biomed Eng 7:282-288 (1985), stance % = 64.2 - 3.5 v [m/s], re-anchored to 62 % at
-  5 km/h (the young-adult normative mean 61.8-61.9 % on the same page): 0.639, 0.620, 0.601
-  at 3, 5, 7 km/h. Stance-phase key points are time-scaled with the stance fraction and
-  swing key points with the swing fraction (piecewise-linear warp of the timing).
-* amplitudes (assumption, direction as reported by Pietraszewski et al., Acta Bioeng Biomech
-  14(3), 2012: sagittal hip and knee ranges grow with speed, ankle range does not change
-  significantly; and Koopman et al., J Biomech 47:1447-1458, 2014): hip curve scaled about
-  its mean by 1 + 0.05 (v_kmh - 5); knee swing-peak key point +1.5 deg per km/h and
-  loading-response key point +1 deg per km/h; ankle unchanged.
+Method and sources: ``docs/methods.md`` (The reference gait of the synthetic walks).
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
 :func:`exo_sizing.selection.select_motor` looks at every sample each time it runs.
 A live sizing after every stride over the last two minutes would redo that for every kept
-sample (about 50 us each at 1 kHz with ``config/actuators.yaml``). Every requirement of a
+sample. Every requirement of a
 (motor, ratio) pair is a sum, a maximum or a minimum over the samples, so here each chunk of
 samples is reduced once, when it is complete (:func:`demand_chunk`), and a selection over any
 run of consecutive chunks combines those reductions (:func:`select_chunks`): the cost of a

@@ -1,66 +1,6 @@
-r"""Closed-form Lagrange equations of the swing leg and of seed 000's three-link plant model.
+"""Closed-form Lagrange equations of the swing leg and of seed 000's three-link plant model.
 
-No Pinocchio: every term is written out. Notation of :mod:`exo_sim.reference.chain`:
-absolute segment angles about -y, ``u(a) = (sin a, -cos a)`` (down a segment),
-``n(a) = du/da = (cos a, sin a)``. Segment i has mass m_i, COM c_i from its proximal joint in
-direction ``u(phi_i + d_i)`` (d_i: the COM's angular offset, 0 on the axis), inertia I_i about
-the COM, length L_i to its distal joint (on the axis).
-
-Swing leg (thigh 1, shank 2, foot 3) hanging from a hip H(t) that may accelerate
----------------------------------------------------------------------------------
-COM positions ``r1 = H + c1 u(A1)``, ``r2 = H + L1 u(phi1) + c2 u(A2)``,
-``r3 = H + L1 u(phi1) + L2 u(phi2) + c3 u(A3)`` with ``A_i = phi_i + d_i``.
-With ``T = sum 1/2 m_i |r_i'|^2 + 1/2 I_i phi_i'^2`` and ``V = sum m_i g z_i`` the prescribed
-hip motion enters Lagrange's equations only through ``m_i H'' . dr_i/dphi_j``, so gravity
-and hip acceleration combine into ``gamma = H'' + (0, g)`` and, with
-``w(a) = gamma_x cos a + gamma_z sin a``, ``Q = M(phi) phi'' + h(phi, phi') + G(phi)``:
-
-    M11 = I1 + m1 c1^2 + (m2 + m3) L1^2
-    M22 = I2 + m2 c2^2 + m3 L2^2
-    M33 = I3 + m3 c3^2
-    M12 = m2 L1 c2 cos(phi1 - A2) + m3 L1 L2 cos(phi1 - phi2)
-    M13 = m3 L1 c3 cos(phi1 - A3)
-    M23 = m3 L2 c3 cos(phi2 - A3)
-    h1  = [m2 L1 c2 sin(phi1 - A2) + m3 L1 L2 sin(phi1 - phi2)] phi2'^2
-          + m3 L1 c3 sin(phi1 - A3) phi3'^2
-    h2  = [m2 L1 c2 sin(A2 - phi1) + m3 L1 L2 sin(phi2 - phi1)] phi1'^2
-          + m3 L2 c3 sin(phi2 - A3) phi3'^2
-    h3  = m3 c3 [L1 sin(A3 - phi1) phi1'^2 + L2 sin(A3 - phi2) phi2'^2]
-    G1  = m1 c1 w(A1) + (m2 + m3) L1 w(phi1)
-    G2  = m2 c2 w(A2) + m3 L2 w(phi2)
-    G3  = m3 c3 w(A3)
-
-Q are generalized forces on the absolute angles; joint torques follow from virtual work
-(:func:`~exo_sim.reference.chain.joint_torques_from_segment_forces`):
-``hip = Q1 + Q2 + Q3``, ``knee = -(Q2 + Q3)``, ``ankle = Q3``. The two-link leg is the same
-with m3 = 0 (foot dropped) or with the foot lumped into the shank at a fixed ankle angle.
-
-Seed 000 plant model (stance rod 1 from the fixed ankle to the hip, swing thigh 2, shank 3)
-------------------------------------------------------------------------------------------
-theta_i are absolute angles in the sense above: theta2, theta3 of the hanging swing segments
-(positive: distal end forward), theta1 of the stance rod (0 upright, positive when the hip is
-behind the ankle). The hip is at ``l1 u(theta1 + pi) = l1 (-sin theta1, cos theta1)``, so the
-equations are the swing leg's with ``phi1 = theta1 + pi``, ``H'' = 0``; written out
-(``A_i = theta_i + d_i``, rod COM p1 from the ankle):
-
-    M11 = I1 + m1 p1^2 + (m2 + m3) l1^2
-    M12 = -[m2 l1 p2 cos(theta1 - A2) + m3 l1 l2 cos(theta1 - theta2)]
-    M13 = -m3 l1 p3 cos(theta1 - A3)
-    M22 = I2 + m2 p2^2 + m3 l2^2,  M23 = m3 l2 p3 cos(theta2 - A3),  M33 = I3 + m3 p3^2
-    h1  = -[m2 l1 p2 sin(theta1 - A2) + m3 l1 l2 sin(theta1 - theta2)] theta2'^2
-          - m3 l1 p3 sin(theta1 - A3) theta3'^2
-    h2  = -[m2 l1 p2 sin(A2 - theta1) + m3 l1 l2 sin(theta2 - theta1)] theta1'^2
-          + m3 l2 p3 sin(theta2 - A3) theta3'^2
-    h3  = -m3 l1 p3 sin(A3 - theta1) theta1'^2 + m3 l2 p3 sin(A3 - theta2) theta2'^2
-    G1  = -g [m1 p1 sin A1 + (m2 + m3) l1 sin theta1]
-    G2  = g [m2 p2 sin A2 + m3 l2 sin theta2],   G3 = g m3 p3 sin A3
-
-Joint torques (DESIGN.md signs): stance ankle dorsiflexor ``-(Q1 + Q2 + Q3)`` (the ankle
-angle is ``foot - theta1`` with the foot fixed), swing hip ``Q2 + Q3`` (thigh relative to the
-stance rod, flexion +), swing knee ``-Q3`` (knee = theta2 - theta3).
-
-Seed 000's eq. 9 keeps only the diagonal inertia of each swing segment and its own gravity
-term; see :func:`plant_torques_seed_eq9` for what it drops.
+Method and sources: ``docs/methods.md`` (Closed-form Lagrange equations (reference formulation)).
 """
 
 from __future__ import annotations
