@@ -194,6 +194,7 @@ def build_parser() -> argparse.ArgumentParser:
     seeds_cmd.add_parser(sub)
     cli_parsers.add_bag_parser(sub)
     cli_parsers.add_import_parsers(sub)
+    cli_parsers.add_export_report_parsers(sub)
     batch_cli.add_parser(sub)
     return p
 

@@ -96,3 +96,26 @@ def add_bag_parser(sub: Any) -> None:
     r.add_argument("bag", metavar="BAG")
     r.add_argument("--out", help="write the recovered bag here and leave BAG unchanged")
     r.set_defaults(func=cli_args.lazy("exo_pipeline.bag_recover:cmd_recover"))
+
+
+def add_export_report_parsers(sub: Any) -> None:
+    """Register ``exo export`` (:mod:`exo_io.sto_export`) and ``exo report``
+    (:mod:`exo_report.html`).
+    """
+    e = sub.add_parser("export", help="OpenSim .sto/.mot or CSV files of an output bag")
+    e.add_argument("bag", help="output bag of exo process")
+    e.add_argument("--sto", metavar="DIR",
+                   help="write inverse_dynamics.sto, coordinates.mot, ground_reactions.mot")
+    e.add_argument("--csv", metavar="DIR", help="write joint_states.csv, joint_torques.csv")
+    e.set_defaults(func=cli_args.lazy("exo_io.sto_export:cmd_export"))
+    r = sub.add_parser("report", help="gait-cycle plots and an HTML page of an output bag")
+    r.add_argument("bag", help="output bag of exo process")
+    r.add_argument("--out", required=True, help="directory for report.html and the PNGs")
+    r.add_argument("--reference", action="append", default=[], metavar="PATH",
+                   help="reference to overlay: a bag with /truth/joint_torques and "
+                   "/truth/joint_states (a synthetic input bag), or OpenSim ID .sto / IK "
+                   ".mot files (repeatable); the output bag's own /truth topics are used too")
+    r.add_argument("--mass", type=cli_args.positive, help="subject mass, kg (torques per kg)")
+    r.add_argument("--actuators",
+                   help="actuator catalogue YAML (default: config/actuators.yaml)")
+    r.set_defaults(func=cli_args.lazy("exo_report.html:cmd_report"))

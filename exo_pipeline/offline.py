@@ -45,6 +45,8 @@ from exo_pipeline.steps import (
     gate_applies,
     plate_buffers,
 )
+from exo_pipeline.tf_outputs import write_ros_tools
+from exo_report.accounting import write_accounting
 from exo_sensors.joint_filter import Estimate, butterworth_states
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
@@ -413,6 +415,8 @@ def process_bag(
                 wearable_torques.write_uncertainty(w, res)
                 res.sizing = write_result_sizing(w, res)
                 write_gait(w, res.gait)
+                write_ros_tools(w, res, cfg.biped())  # /robot_description, /tf, foot wrenches
+                write_accounting(w, res)  # /diagnostics: the input accounting
         except BagError:
             raise
     if csv_dir is not None:

@@ -1,0 +1,1 @@
+"""Reading and writing files other tools open: OpenSim storage exports."""
