@@ -49,13 +49,15 @@ def normalise(t: np.ndarray, x: np.ndarray, strikes: Sequence[float] | np.ndarra
     """``x(t)`` on every complete cycle of ``strikes``, resampled at ``points`` (linear).
 
     A cycle is kept only when the samples cover it (``t`` starts at or before its heel strike
-    and ends at or after the next) and carry no NaN inside it.
+    and ends at or after the next) and the samples it is interpolated from (those inside it
+    and the two bracketing it) carry no NaN.
     """
     t, x = np.asarray(t, float), np.asarray(x, float)
     kept, dropped = [], 0
     for a, b in cycles_of(strikes):
-        inside = (t >= a) & (t <= b)
-        if t.size == 0 or t[0] > a or t[-1] < b or not np.all(np.isfinite(x[inside])):
+        i0 = max(int(np.searchsorted(t, a, "right")) - 1, 0)
+        i1 = int(np.searchsorted(t, b, "left"))
+        if t.size == 0 or t[0] > a or t[-1] < b or not np.all(np.isfinite(x[i0:i1 + 1])):
             dropped += 1
             continue
         kept.append((a, b))
