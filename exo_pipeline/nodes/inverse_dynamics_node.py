@@ -144,6 +144,13 @@ class InverseDynamicsNode(ExoNode):
         self.frames_held = 0  # frames that waited at least once
         self._last_frame = time.monotonic()
         self.pub = self.create_publisher(JointState, topics.JOINT_TORQUES, self.output_qos)
+        self._est_loads: dict[str, Any] = {}  # the estimated-GRF step's last foot loads
+        self.ros_tools = None  # /robot_description, /tf, foot wrenches (nodes/ros_tools.py)
+        if self.param("viewer_topics", True, "publish /robot_description (latched), /tf and "
+                      "the feet's loads for RViz / Foxglove"):
+            from exo_pipeline.nodes.ros_tools import RosTools
+
+            self.ros_tools = RosTools(self, biped, self.output_qos, not self.estimated)
         self._torques_cdr = NamedArraysCdr(TORQUE_NAMES, 3)  # the torque message as CDR bytes
         self.estimate_sub = self.create_subscription(
             JointStateEstimate, self.input_topic, self.on_estimate, self.output_qos
@@ -261,6 +268,9 @@ class InverseDynamicsNode(ExoNode):
                 )
             )
             self.published += 1
+            if self.ros_tools is not None:
+                self.ros_tools.publish(est, self._est_loads if self.estimated else out.loads,
+                                       stamp)
             now_ns, stamp_ns = time.time_ns(), stamp.sec * 1_000_000_000 + stamp.nanosec
             if self._latency_log is not None:
                 self._latency_log.write(_LATENCY.pack(now_ns, stamp_ns))
@@ -306,6 +316,7 @@ class InverseDynamicsNode(ExoNode):
             res, _ = self.estimated_step(est)
         except Exception as exc:  # a failing step is counted, never fatal
             self.stats.notes[f"estimated ground reaction failed: {type(exc).__name__}"] += 1
+            self._est_loads = {}
             return TorqueResult(np.full(len(COORDINATES), np.nan))
         std = JointState(
             name=list(TORQUE_NAMES),
@@ -323,6 +334,7 @@ class InverseDynamicsNode(ExoNode):
                 f, m = msg.wrench.force, msg.wrench.torque
                 f.x, f.y, f.z, m.x, m.y, m.z = (float(x) for x in ld.wrench)
             pub.publish(msg)
+        self._est_loads = res.loads
         return TorqueResult(res.tau)
 
     def health(self) -> tuple[int, str, list[tuple[str, str]]]:

@@ -1,0 +1,103 @@
+"""The live suite's viewer topics: /robot_description latched for a late subscriber, /tf and
+the feet's wrenches per frame equal to what ``exo process`` writes for the same frames.
+"""
+
+import types
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+tf2_msgs = pytest.importorskip("tf2_msgs.msg")
+from geometry_msgs.msg import WrenchStamped  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import String  # noqa: E402
+
+from exo_msgs_py import topics  # noqa: E402
+from exo_pipeline import tf_outputs as tfo  # noqa: E402
+from exo_pipeline.config import parse_config  # noqa: E402
+from exo_pipeline.nodes.base import stamp_seconds  # noqa: E402
+from exo_pipeline.nodes.play import Player, read_raw  # noqa: E402
+from exo_pipeline.nodes.ros_tools import LATCHED  # noqa: E402
+from exo_pipeline.nodes.suite import Suite  # noqa: E402
+from exo_pipeline.offline import load_trial, process_trial  # noqa: E402
+from exo_pipeline.synth_bag import SynthSettings, write_synthetic  # noqa: E402
+
+from .conftest import collect, demo_raw  # noqa: E402
+
+TOL = 1e-9  # the same kinematics and code live and offline: round-off only
+
+
+@pytest.fixture(scope="module")
+def replay(tmp_path_factory):
+    from rclpy.context import Context
+
+    from .conftest import lockstep, spin_until, wait_matched
+
+    bag = tmp_path_factory.mktemp("ros_tools") / "walk"
+    write_synthetic(bag, SynthSettings(duration=1.5, seed=11))
+    raw = demo_raw()
+    cfg = parse_config(raw)
+    offline = process_trial(load_trial(bag, cfg), cfg)
+    ctx = Context()
+    rclpy.init(context=ctx)
+    suite = Suite(raw, ctx, "events", only=("joint_state", "inverse_dynamics"))
+    joint, dyn = suite.nodes
+    dyn.plate_timeout = 30.0
+    driver = rclpy.create_node("exo_test_driver_ros_tools", context=ctx)
+    suite.executor.add_node(driver)
+    got = collect(driver, {topics.JOINT_TORQUES: JointState, tfo.TF: tf2_msgs.TFMessage,
+                           **{tfo.COP_TOPIC.format(foot=f): WrenchStamped
+                              for f in ("foot_r", "foot_l")}})
+    late: list = []  # subscribed after the description went out: latched delivery
+    driver.create_subscription(String, tfo.ROBOT_DESCRIPTION, late.append, LATCHED)
+    try:
+        consumers = {topics.JOINT_STATES_MEASURED: joint}
+        consumers.update({topics.forceplate_wrench(p): dyn for p in cfg.plates})
+        messages = [m for m in read_raw(bag) if m.topic in consumers]
+        player = Player(driver)
+        first = {m.topic: m for m in messages}
+        pubs = [player.publisher(m.topic, m.msgtype) for m in first.values()]
+        assert wait_matched(suite.executor, [*set(pubs), dyn.pub])
+        lockstep(suite.executor, player, messages, consumers)
+        n = offline.frames
+        assert spin_until(suite.executor, lambda: len(got[tfo.TF]) >= n and late, 60.0)
+    finally:
+        suite.close()
+        driver.destroy_node()
+        rclpy.shutdown(context=ctx)
+    return types.SimpleNamespace(cfg=cfg, offline=offline, got=got, late=late)
+
+
+def test_late_subscriber_gets_the_urdf(replay):
+    assert len(replay.late) == 1
+    assert replay.late[0].data == replay.cfg.biped().urdf
+
+
+def test_live_tf_and_wrenches_equal_offline(replay):
+    off, got = replay.offline, replay.got
+    biped = replay.cfg.biped()
+    chain = tfo.urdf_chain(biped)
+    tf = got[tfo.TF]
+    assert len(tf) == off.frames
+    for k, msg in enumerate(tf):
+        est = off.estimates[k]
+        assert stamp_seconds(msg.transforms[0].header.stamp) == est.t
+        xyz, quat = tfo.link_transforms(biped, chain, biped.to_pin(est.q))
+        n = len(chain.pairs)
+        assert [(tr.header.frame_id, tr.child_frame_id) for tr in msg.transforms] == [
+            *chain.pairs, ("world", "cop_r"), ("world", "cop_l")]
+        live = np.array([[tr.transform.translation.x, tr.transform.translation.y,
+                          tr.transform.translation.z] for tr in msg.transforms])
+        rot = np.array([[tr.transform.rotation.x, tr.transform.rotation.y,
+                         tr.transform.rotation.z, tr.transform.rotation.w]
+                        for tr in msg.transforms[:n]])
+        np.testing.assert_allclose(live[:n], xyz, atol=TOL)
+        np.testing.assert_allclose(rot, quat, atol=TOL)
+        for j, foot in enumerate(("foot_r", "foot_l")):
+            ld = off.loads[k].get(foot)
+            w = got[tfo.COP_TOPIC.format(foot=foot)][k].wrench
+            force = np.zeros(3) if ld is None else ld.force
+            np.testing.assert_allclose([w.force.x, w.force.y, w.force.z], force, atol=TOL)
+            if ld is not None:
+                np.testing.assert_allclose(live[n + j], ld.cop, atol=TOL)
