@@ -10,6 +10,9 @@ every frame and the loads on the feet.
 * ``/exo/ground_reaction/<foot>/cop`` (geometry_msgs/WrenchStamped, frame ``cop_<side>``): the
   same load about its centre of pressure, world axes (a viewer draws the arrow at the foot).
   In plate mode the contract's ``/exo/ground_reaction/<foot>`` (world origin) is written too.
+* ``/exo/ground_reaction/markers`` (visualization_msgs/MarkerArray): one arrow per foot from
+  its centre of pressure along the force, :data:`ARROW_M_PER_N` long per newton (Foxglove's
+  3D panel draws markers, not wrenches), transparent when the foot is unloaded.
 
 Plain code: no rclpy import (the live node builds its messages from :func:`link_transforms`).
 """
@@ -34,6 +37,10 @@ GRF_TOPIC = "/exo/ground_reaction/{foot}"
 COP_TOPIC = "/exo/ground_reaction/{foot}/cop"
 COP_FRAME = {"foot_r": "cop_r", "foot_l": "cop_l"}
 WORLD = "world"
+MARKERS = "/exo/ground_reaction/markers"
+MARKER_ARRAY = "visualization_msgs/msg/MarkerArray"
+ARROW_M_PER_N = 1e-3  # arrow length per newton of ground reaction (body weight: ~0.7 m)
+ARROW_RGB = {"foot_r": (0.75, 0.22, 0.17), "foot_l": (0.14, 0.44, 0.64)}
 
 
 @dataclass(frozen=True)
@@ -155,6 +162,41 @@ def write_ros_tools(w: Any, res: Any, biped: Biped) -> None:
                            strict=True):
         w.write_raw(TF, TF_MESSAGE, log_ns, raw)
     _write_wrenches(w, ns, stamp, loads, cops, world=getattr(res, "wearable", None) is None)
+    _write_markers(w, ns, stamp, loads, cops)
+
+
+def arrow_points(cop: np.ndarray, force: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Start and end (T, 3) of the load arrows: from the centre of pressure along the force."""
+    return cop, cop + ARROW_M_PER_N * force
+
+
+def _write_markers(w: Any, ns: np.ndarray, stamp: dict[str, np.ndarray],
+                   loads: dict[str, np.ndarray], cops: dict[str, tuple[np.ndarray, np.ndarray]]
+                   ) -> None:
+    """The feet's load arrows, one MarkerArray per frame."""
+    template = w.new(MARKER_ARRAY)
+    values: dict[str, Any] = {}
+    for i, foot in enumerate(FEET):
+        m = w.new("visualization_msgs/msg/Marker")
+        m.header.frame_id, m.ns, m.id = WORLD, "ground_reaction", i
+        m.type, m.action = 0, 0  # ARROW, ADD
+        m.pose.orientation.w = 1.0
+        m.scale.x, m.scale.y, m.scale.z = 0.02, 0.04, 0.06  # shaft and head diameter, head
+        m.color.r, m.color.g, m.color.b = ARROW_RGB[foot]
+        m.points = [w.new("geometry_msgs/msg/Point"), w.new("geometry_msgs/msg/Point")]
+        template.markers.append(m)
+        start, end = arrow_points(cops[foot][0], loads[foot][:, :3])
+        pre = f"markers[{i}]."
+        values[pre + "header.stamp.sec"] = stamp["header.stamp.sec"]
+        values[pre + "header.stamp.nanosec"] = stamp["header.stamp.nanosec"]
+        values[pre + "color.a"] = np.where(loads[foot][:, 2] > 0.0, 0.9, 0.0).astype(np.float32)
+        for j, pts in enumerate((start, end)):
+            for k, a in enumerate("xyz"):
+                values[f"{pre}points[{j}].{a}"] = pts[:, k]
+    for log_ns, raw in zip(ns.tolist(), w.encoder(MARKER_ARRAY, template).encode(ns.size,
+                                                                                   **values),
+                           strict=True):
+        w.write_raw(MARKERS, MARKER_ARRAY, log_ns, raw)
 
 
 def _write_wrenches(w: Any, ns: np.ndarray, stamp: dict[str, np.ndarray],

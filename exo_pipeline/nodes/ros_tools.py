@@ -2,7 +2,8 @@
 latched (transient-local, reliable, depth 1), ``/tf`` of every URDF joint and the two
 centre-of-pressure frames per estimate, and each foot's load about its centre of pressure
 (``/exo/ground_reaction/<foot>/cop``; the world-origin ``/exo/ground_reaction/<foot>`` too
-when the node has no estimated-GRF publisher of it).
+when the node has no estimated-GRF publisher of it) with its arrow markers
+(``/exo/ground_reaction/markers``).
 """
 
 from __future__ import annotations
@@ -11,11 +12,12 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
-from geometry_msgs.msg import TransformStamped, WrenchStamped
+from geometry_msgs.msg import Point, TransformStamped, WrenchStamped
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 from tf2_msgs.msg import TFMessage
+from visualization_msgs.msg import Marker, MarkerArray
 
 from exo_dynamics.model import FEET, Biped
 from exo_pipeline import tf_outputs as tfo
@@ -42,6 +44,7 @@ class RosTools:
         self.pub_world = ({f: node.create_publisher(WrenchStamped, tfo.GRF_TOPIC.format(foot=f),
                                                     qos) for f in FEET}
                           if world_wrenches else {})
+        self.pub_markers = node.create_publisher(MarkerArray, tfo.MARKERS, qos)
         self.frames = [(p, c) for p, c in self.chain.pairs] + [
             (tfo.WORLD, tfo.COP_FRAME[f]) for f in FEET]
 
@@ -76,3 +79,21 @@ class RosTools:
                 w.wrench.torque.x, w.wrench.torque.y, w.wrench.torque.z = (
                     float(v) for v in moment)
                 pubs[f].publish(w)
+        self.pub_markers.publish(self._markers(wrench, cops, stamp))
+
+    @staticmethod
+    def _markers(wrench: Mapping[str, np.ndarray], cops: Mapping[str, Any], stamp: Any
+                 ) -> MarkerArray:
+        out = MarkerArray()
+        for i, f in enumerate(FEET):
+            start, end = tfo.arrow_points(cops[f][0], wrench[f][:, :3])
+            m = Marker(ns="ground_reaction", id=i, type=Marker.ARROW, action=Marker.ADD)
+            m.header.stamp, m.header.frame_id = stamp, tfo.WORLD
+            m.pose.orientation.w = 1.0
+            m.scale.x, m.scale.y, m.scale.z = 0.02, 0.04, 0.06
+            m.color.r, m.color.g, m.color.b = tfo.ARROW_RGB[f]
+            m.color.a = 0.9 if wrench[f][0, 2] > 0.0 else 0.0
+            m.points = [Point(x=float(p[0, 0]), y=float(p[0, 1]), z=float(p[0, 2]))
+                        for p in (start, end)]
+            out.markers.append(m)
+        return out

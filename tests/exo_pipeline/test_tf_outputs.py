@@ -107,6 +107,18 @@ def test_tf_poses_are_the_planar_chain(processed):
 
 def test_foot_wrenches_about_the_cop_and_world_origin(processed):
     d, _, res = processed
+    markers = list(read_bag(d / "out", ["/exo/ground_reaction/markers"]))
+    assert len(markers) == res.frames
+    for i, foot in enumerate(("foot_r", "foot_l")):
+        for k in range(0, res.frames, 5):  # arrows from the COP, 1 mm per newton
+            ld = res.loads[k].get(foot)
+            m = markers[k].msg.markers[i]
+            assert m.header.frame_id == "world"
+            assert m.color.a == (np.float32(0.9) if ld is not None else 0.0)
+            if ld is not None:
+                p0, p1 = ([p.x, p.y, p.z] for p in m.points)
+                np.testing.assert_allclose(p0, ld.cop, atol=1e-9)
+                np.testing.assert_allclose(np.subtract(p1, p0), ld.force / 1000.0, atol=1e-9)
     for foot in ("foot_r", "foot_l"):
         world = list(read_bag(d / "out", [f"/exo/ground_reaction/{foot}"]))
         at_cop = list(read_bag(d / "out", [f"/exo/ground_reaction/{foot}/cop"]))
@@ -130,3 +142,33 @@ def test_foot_wrenches_about_the_cop_and_world_origin(processed):
                                             c.wrench.torque.z], free, atol=1e-9)
                 assert abs(free[0]) < 1e-9
                 assert abs(free[1]) < 1e-9
+
+
+def test_foxglove_layout_names_what_the_bag_has(processed):
+    """config/foxglove_layout.json: every topic it reads is in an output bag, and each
+    indexed series (``effort[i]``, ``position[i]``) is the joint its label says.
+    """
+    import json
+    import re
+    from pathlib import Path
+
+    from exo_pipeline.bagio import bag_topics
+
+    d, _, _ = processed
+    layout = json.loads((Path(__file__).resolve().parents[2] / "config" /
+                         "foxglove_layout.json").read_text())
+    have = bag_topics(d / "out")
+    panel = layout["configById"]["3D!exo_skeleton"]
+    assert panel["layers"]["urdf"]["topic"] in have
+    assert set(panel["topics"]) <= set(have)
+    first = {t: next(iter(read_bag(d / "out", [t]))).msg for t in have}
+    n = 0
+    for cfg in layout["configById"].values():
+        for path in cfg.get("paths", []):
+            topic, field = re.match(r"(/[\w/]+)\.(.+)", path["value"]).groups()
+            assert topic in have, path
+            m = re.fullmatch(r"(effort|position)\[(\d+)\]", field)
+            if m:
+                assert list(first[topic].name)[int(m.group(2))] == path["label"]
+                n += 1
+    assert n == 12

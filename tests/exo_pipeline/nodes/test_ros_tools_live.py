@@ -12,6 +12,7 @@ tf2_msgs = pytest.importorskip("tf2_msgs.msg")
 from geometry_msgs.msg import WrenchStamped  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
+from visualization_msgs.msg import MarkerArray  # noqa: E402
 
 from exo_msgs_py import topics  # noqa: E402
 from exo_pipeline import tf_outputs as tfo  # noqa: E402
@@ -47,6 +48,7 @@ def replay(tmp_path_factory):
     driver = rclpy.create_node("exo_test_driver_ros_tools", context=ctx)
     suite.executor.add_node(driver)
     got = collect(driver, {topics.JOINT_TORQUES: JointState, tfo.TF: tf2_msgs.TFMessage,
+                           tfo.MARKERS: MarkerArray,
                            **{tfo.COP_TOPIC.format(foot=f): WrenchStamped
                               for f in ("foot_r", "foot_l")}})
     late: list = []  # subscribed after the description went out: latched delivery
@@ -99,5 +101,9 @@ def test_live_tf_and_wrenches_equal_offline(replay):
             w = got[tfo.COP_TOPIC.format(foot=foot)][k].wrench
             force = np.zeros(3) if ld is None else ld.force
             np.testing.assert_allclose([w.force.x, w.force.y, w.force.z], force, atol=TOL)
+            arrow = got[tfo.MARKERS][k].markers[j]
+            p0, p1 = (np.array([p.x, p.y, p.z]) for p in arrow.points)
+            np.testing.assert_allclose(p1 - p0, force * tfo.ARROW_M_PER_N, atol=TOL)
             if ld is not None:
                 np.testing.assert_allclose(live[n + j], ld.cop, atol=TOL)
+                np.testing.assert_allclose(p0, ld.cop, atol=TOL)
