@@ -1,0 +1,65 @@
+"""What the viewer topics (/robot_description, /tf, the feet's wrenches and load arrows:
+``exo_pipeline.tf_outputs``) cost ``exo process``: time and output-bag size with and without.
+
+Usage: ``.venv/bin/python bench/ros_tools_cost.py [--bag BAG --config CFG] [--repeat 3]``
+(default: the demo bag, ``bags/walk_5kmh`` with ``config/demo.yaml``). Each run is a whole
+``process_bag`` with an output bag; "without" replaces the one hook by a no-op. Reported: the
+best wall time of ``--repeat`` runs, and the bag's bytes per topic group.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+from exo_pipeline import offline
+from exo_pipeline.bagio import bag_topics
+from exo_pipeline.cli import DEMO_BAG, DEMO_CONFIG
+from exo_pipeline.config import load_config
+from exo_pipeline.tf_outputs import write_ros_tools
+
+
+def _size(path: Path) -> int:
+    return sum(f.stat().st_size for f in path.rglob("*") if f.is_file())
+
+
+def run(bag: Path, config: Path, out: Path, with_tools: bool) -> float:
+    """Wall seconds of one process_bag with output bag ``out``."""
+    offline.write_ros_tools = write_ros_tools if with_tools else (lambda *a, **k: None)
+    cfg = load_config(config)
+    start = time.perf_counter()
+    offline.process_bag(bag, cfg, out, show_progress=False)
+    return time.perf_counter() - start
+
+
+def main() -> None:
+    """Time both variants and print a table."""
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--bag", type=Path, default=DEMO_BAG)
+    ap.add_argument("--config", type=Path, default=DEMO_CONFIG)
+    ap.add_argument("--repeat", type=int, default=3)
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory() as tmpdir:
+        rows = {}
+        for with_tools in (False, True):
+            times = []
+            for i in range(args.repeat):
+                out = Path(tmpdir) / f"out_{with_tools}_{i}"
+                times.append(run(args.bag, args.config, out, with_tools))
+            rows[with_tools] = (min(times), _size(out), bag_topics(out))
+        added = sum(n for _, n in rows[True][2].values()) - sum(
+            n for _, n in rows[False][2].values())
+        print(f"{args.bag.name}: {added} messages added")
+        print(f"{'viewer topics':<16}{'best s':>9}{'bag MB':>9}{'topics':>8}")
+        for with_tools, (sec, size, tops) in rows.items():
+            print(f"{'with' if with_tools else 'without':<16}{sec:>9.2f}{size / 1e6:>9.2f}"
+                  f"{len(tops):>8}")
+        (s0, b0, _), (s1, b1, _) = rows[False], rows[True]
+        print(f"cost: +{s1 - s0:.2f} s ({100 * (s1 / s0 - 1):.0f} %), +{(b1 - b0) / 1e6:.2f} MB "
+              f"({100 * (b1 / b0 - 1):.0f} %)")
+
+
+if __name__ == "__main__":
+    main()
