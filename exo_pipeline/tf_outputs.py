@@ -52,7 +52,9 @@ class Chain:
 
 
 def urdf_chain(biped: Biped) -> Chain:
-    """Every joint of the biped's URDF, in file order, with the frames of its two links."""
+    """Every joint of the biped's URDF, in file order, with the frames of its two links; a
+    root link other than ``world`` gets a ``world`` parent (Pinocchio's universe frame).
+    """
     root = ET.fromstring(biped.urdf)
     pairs = tuple((j.find("parent").get("link"), j.find("child").get("link"))  # type: ignore[union-attr]
                   for j in root.iter("joint"))
@@ -63,7 +65,13 @@ def urdf_chain(biped: Biped) -> Chain:
             raise ValueError(f"URDF link {link!r} has no Pinocchio body frame")
         return model.getFrameId(link, pin.BODY)
 
-    return Chain(pairs, tuple((fid(p), fid(c)) for p, c in pairs))
+    ids = [(fid(p), fid(c)) for p, c in pairs]
+    children = {c for _, c in pairs}
+    roots = sorted({p for p, _ in pairs} - children)
+    if roots != [WORLD]:  # a user's URDF rooted elsewhere: hang its root(s) under world
+        pairs = tuple((WORLD, r) for r in roots) + pairs
+        ids = [(0, fid(r)) for r in roots] + ids  # frame 0: Pinocchio's universe, identity
+    return Chain(pairs, tuple(ids))
 
 
 def link_transforms(biped: Biped, chain: Chain, q_pin: np.ndarray

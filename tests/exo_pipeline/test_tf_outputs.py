@@ -172,3 +172,20 @@ def test_foxglove_layout_names_what_the_bag_has(processed):
                 assert list(first[topic].name)[int(m.group(2))] == path["label"]
                 n += 1
     assert n == 12
+
+
+def test_a_urdf_rooted_elsewhere_hangs_under_world(processed):
+    from exo_pipeline.tf_outputs import link_transforms, urdf_chain
+
+    _, cfg, res = processed
+    text = cfg.biped().urdf.replace('link name="world"', 'link name="base"').replace(
+        '<parent link="world"/>', '<parent link="base"/>')
+    biped = build_from_urdf(text)
+    chain = urdf_chain(biped)
+    assert chain.pairs[0] == ("world", "base")
+    q = res.estimates[10].q
+    xyz, quat = link_transforms(biped, chain, biped.to_pin(q))
+    np.testing.assert_array_equal(xyz[0], 0.0)
+    np.testing.assert_array_equal(quat[0], [0.0, 0.0, 0.0, 1.0])
+    ref_xyz, _ = link_transforms(cfg.biped(), urdf_chain(cfg.biped()), cfg.biped().to_pin(q))
+    np.testing.assert_allclose(xyz[1:], ref_xyz, atol=1e-15)
