@@ -154,22 +154,31 @@ def plot_quantity(path: Path, q: Quantity, s: JointSeries, ev: Events,
     return _save(fig, path)
 
 
-def plot_timeline(path: Path, s: JointSeries, ev: Events) -> Path:
-    """Knee angles over the whole trial with the heel strikes and toe offs used."""
+def plot_timeline(path: Path, s: JointSeries, ev: Events, window: float = 12.0) -> Path:
+    """Knee angles over the first ``window`` seconds with the heel strikes and toe offs used
+    (the whole trial when shorter).
+    """
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(13.5, 2.8))
+    t0 = float(s.t[0])
+    t1 = min(float(s.t[-1]), t0 + window)
+    keep = s.t <= t1
     for leg in LEGS:
         col = JOINTS.index(f"knee_{SIDE[leg]}")
-        ax.plot(s.t, np.degrees(s.q[:, col]), color=COLOURS[leg], lw=1.0, label=f"knee {leg}")
+        ax.plot(s.t[keep], np.degrees(s.q[keep, col]), color=COLOURS[leg], lw=1.0,
+                label=f"knee {leg}")
         for x in ev.heel_strike.get(leg, []):
-            ax.axvline(x, color=COLOURS[leg], lw=0.8, alpha=0.7)
+            if t0 <= x <= t1:
+                ax.axvline(x, color=COLOURS[leg], lw=0.8, alpha=0.7)
         for x in ev.toe_off.get(leg, []):
-            ax.axvline(x, color=COLOURS[leg], lw=0.8, ls=":", alpha=0.7)
+            if t0 <= x <= t1:
+                ax.axvline(x, color=COLOURS[leg], lw=0.8, ls=":", alpha=0.7)
+    ax.set_xlim(t0, t1)
     ax.set_xlabel("time (s)")
     ax.set_ylabel("knee angle (deg)")
-    ax.set_title(f"Events used ({ev.source or 'none'}): heel strike solid, toe off dotted",
-                 fontsize=10)
-    ax.set_xlim(s.t[0], s.t[-1])
+    part = "" if t1 >= s.t[-1] else f", first {window:g} s of {s.t[-1] - t0:.0f} s"
+    ax.set_title(f"Events used ({ev.source or 'none'}{part}): heel strike solid, toe off "
+                 "dotted", fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.0, 1.0))
     fig.tight_layout()
