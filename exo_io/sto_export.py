@@ -69,17 +69,21 @@ def generalized_force_label(coordinate: str) -> str:
 
 def write_table(path: str | Path, title: str, labels: Sequence[str], data: np.ndarray,
                 in_degrees: bool, comments: Sequence[str] = ()) -> Path:
-    """Write an OpenSim storage file: ``data`` (rows, len(labels)), first column time."""
+    """Write an OpenSim storage file: ``data`` (rows, len(labels)), first column time.
+
+    Rows holding a non-finite value are left out: OpenSim's legacy ``Storage`` reader (the
+    one its tools and GUI plots use) reads ``NaN`` as 0 and shifts the rest of the row.
+    """
     data = np.asarray(data, float)
     if data.ndim != 2 or data.shape[1] != len(labels):
         raise ExportError(f"{path}: {data.shape} data for {len(labels)} labels")
+    data = data[np.all(np.isfinite(data), axis=1)]
     head = [title, "version=1", f"nRows={data.shape[0]}", f"nColumns={data.shape[1]}",
             f"inDegrees={'yes' if in_degrees else 'no'}"]
     if comments:
         head += ["", *comments, ""]
     lines = [*head, "endheader", "\t".join(labels)]
-    lines += ["\t".join(f"{v:16.8f}" if np.isfinite(v) else f"{'NaN':>16}" for v in row)
-              for row in data]
+    lines += ["\t".join(f"{v:16.8f}" for v in row) for row in data]
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
     p.write_text("\n".join(lines) + "\n", encoding="utf-8")
@@ -247,9 +251,12 @@ def export_sto(bag: str | Path, directory: str | Path) -> tuple[list[Path], list
                                           [f for f in FEET if f in s.grf]))
     else:
         notes.append(f"no {GRF_TOPIC.format(foot='<foot>')} in the bag: no ground_reactions.mot")
-    n_nan = int(np.sum(~np.all(np.isfinite(s.tau), axis=1)))
-    if n_nan:
-        notes.append(f"{n_nan} frames without a torque are written as NaN")
+    for name, values in (("inverse_dynamics.sto", s.tau), ("coordinates.mot", s.q)):
+        n_bad = int(np.sum(~np.all(np.isfinite(values), axis=1)))
+        if n_bad:
+            notes.append(f"{n_bad} of {s.t.size} frames left out of {name}: a value is not "
+                         "finite (e.g. no torque while the filter settles); OpenSim's "
+                         "Storage reader cannot read NaN")
     return paths, notes
 
 

@@ -158,3 +158,13 @@ def test_export_refuses_a_bag_without_torques(processed, tmp_path, capsys):
     assert main(["export", str(d / "in"), "--sto", str(tmp_path)]) == 2
     assert "no /exo/joint_torques" in capsys.readouterr().err
     assert main(["export", str(d / "out")]) == 2
+
+
+def test_rows_with_nan_are_left_out(tmp_path):
+    """OpenSim's legacy Storage reader reads NaN as 0 and shifts the row: such rows go."""
+    t = np.array([0.0, 0.01, 0.02])
+    tau = np.ones((3, len(COORDINATES)))
+    tau[1, COORDINATES.index("knee_r")] = np.nan
+    _, keys, _, data = read_storage(sto_export.write_id_sto(tmp_path / "id.sto", t, tau))
+    assert keys["nRows"] == "2"
+    np.testing.assert_array_equal(data[:, 0], [0.0, 0.02])
