@@ -148,9 +148,12 @@ class InverseDynamicsNode(ExoNode):
         self.ros_tools = None  # /robot_description, /tf, foot wrenches (nodes/ros_tools.py)
         if self.param("viewer_topics", True, "publish /robot_description (latched), /tf and "
                       "the feet's loads for RViz / Foxglove"):
-            from exo_pipeline.nodes.ros_tools import RosTools
-
-            self.ros_tools = RosTools(self, biped, self.output_qos, not self.estimated)
+            try:
+                from exo_pipeline.nodes.ros_tools import RosTools
+            except ImportError as exc:  # a venv built before tf2_msgs was: `make venv`
+                self.get_logger().warning(f"viewer topics off: {exc} (run `make venv`)")
+            else:
+                self.ros_tools = RosTools(self, biped, self.output_qos, not self.estimated)
         self._torques_cdr = NamedArraysCdr(TORQUE_NAMES, 3)  # the torque message as CDR bytes
         self.estimate_sub = self.create_subscription(
             JointStateEstimate, self.input_topic, self.on_estimate, self.output_qos
