@@ -286,6 +286,11 @@ def open_writer(path: str | Path, storage: str = "mcap") -> Iterator[BagWriter]:
         writer.close()
 
 
+def new_message(msgtype: str) -> Any:
+    """An empty rosbags message of ``msgtype`` (zero/empty fields), as :meth:`BagWriter.new`."""
+    return _default(get_typestore(), msgtype)
+
+
 def _default(ts: Any, msgtype: str) -> Any:
     """Instantiate a rosbags message with zero/empty defaults, recursively."""
     cls = ts.types[msgtype]

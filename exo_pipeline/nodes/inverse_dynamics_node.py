@@ -146,6 +146,8 @@ class InverseDynamicsNode(ExoNode):
         self.pub = self.create_publisher(JointState, topics.JOINT_TORQUES, self.output_qos)
         self._est_loads: dict[str, Any] = {}  # the estimated-GRF step's last foot loads
         self.ros_tools = None  # /robot_description, /tf, foot wrenches (nodes/ros_tools.py)
+        viewer_rate = self.param("viewer_rate", 100.0, "Hz of stamp time at most for /tf and "
+                                 "the feet's loads (0: every frame)")
         if self.param("viewer_topics", True, "publish /robot_description (latched), /tf and "
                       "the feet's loads for RViz / Foxglove"):
             try:
@@ -153,7 +155,8 @@ class InverseDynamicsNode(ExoNode):
             except ImportError as exc:  # a venv built before tf2_msgs was: `make venv`
                 self.get_logger().warning(f"viewer topics off: {exc} (run `make venv`)")
             else:
-                self.ros_tools = RosTools(self, biped, self.output_qos, not self.estimated)
+                self.ros_tools = RosTools(self, biped, self.output_qos, not self.estimated,
+                                          viewer_rate)
         self._torques_cdr = NamedArraysCdr(TORQUE_NAMES, 3)  # the torque message as CDR bytes
         self.estimate_sub = self.create_subscription(
             JointStateEstimate, self.input_topic, self.on_estimate, self.output_qos

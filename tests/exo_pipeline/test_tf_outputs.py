@@ -174,18 +174,48 @@ def test_foxglove_layout_names_what_the_bag_has(processed):
     assert n == 12
 
 
-def test_a_urdf_rooted_elsewhere_hangs_under_world(processed):
+def _compose(pairs, xyz, quat):
+    """World (position, rotation) of every child link from parent -> child transforms."""
+    poses = {"world": (np.zeros(3), np.eye(3))}
+    pending = list(range(len(pairs)))
+    while pending:
+        k = pending.pop(0)
+        parent, child = pairs[k]
+        if parent not in poses:
+            pending.append(k)
+            continue
+        p0, r0 = poses[parent]
+        x, y, z, w = quat[k]
+        r = pin.Quaternion(w, x, y, z).toRotationMatrix()
+        poses[child] = (p0 + r0 @ xyz[k], r0 @ r)
+    return poses
+
+
+def test_transforms_compose_to_pinocchios_placements_on_a_skewed_urdf(processed):
+    """A URDF with turned origins (rpy), a tilted knee axis and a root that is not ``world``:
+    the transforms, composed, are Pinocchio's frame placements (its own URDF parser and
+    forward kinematics), at random configurations.
+    """
     from exo_pipeline.tf_outputs import link_transforms, urdf_chain
 
-    _, cfg, res = processed
+    _, cfg, _ = processed
     text = cfg.biped().urdf.replace('link name="world"', 'link name="base"').replace(
         '<parent link="world"/>', '<parent link="base"/>')
-    biped = build_from_urdf(text)
+    skew = text.replace('<axis xyz="0 1 0"/>', '<axis xyz="0.2 0.9 0.1"/>', 1)
+    skew = skew.replace('rpy="0 0 0"/><axis xyz="0 -1 0"/>', 'rpy="0.1 -0.3 0.7"/><axis '
+                        'xyz="0 -1 0"/>')
+    skew = skew.replace('rpy="0 0 0"/></joint>', 'rpy="-0.2 0.4 0.05"/></joint>')
+    assert skew.count('rpy="0.1 -0.3 0.7"') >= 3
+    assert skew.count('rpy="-0.2 0.4 0.05"') >= 6
+    biped = build_from_urdf(skew)
     chain = urdf_chain(biped)
     assert chain.pairs[0] == ("world", "base")
-    q = res.estimates[10].q
-    xyz, quat = link_transforms(biped, chain, biped.to_pin(q))
-    np.testing.assert_array_equal(xyz[0], 0.0)
-    np.testing.assert_array_equal(quat[0], [0.0, 0.0, 0.0, 1.0])
-    ref_xyz, _ = link_transforms(cfg.biped(), urdf_chain(cfg.biped()), cfg.biped().to_pin(q))
-    np.testing.assert_allclose(xyz[1:], ref_xyz, atol=1e-15)
+    rng = np.random.default_rng(2)
+    for _ in range(20):
+        q = rng.uniform(-1.5, 1.5, biped.model.nq)
+        poses = _compose(chain.pairs, *link_transforms(chain, q))
+        pin.framesForwardKinematics(biped.model, biped.data, q)
+        for link in {c for _, c in chain.pairs}:
+            m = biped.data.oMf[biped.model.getFrameId(link, pin.BODY)]
+            np.testing.assert_allclose(poses[link][0], m.translation, atol=1e-12, err_msg=link)
+            np.testing.assert_allclose(poses[link][1], m.rotation, atol=1e-12, err_msg=link)

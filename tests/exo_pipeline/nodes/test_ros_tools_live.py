@@ -85,7 +85,7 @@ def test_live_tf_and_wrenches_equal_offline(replay):
     for k, msg in enumerate(tf):
         est = off.estimates[k]
         assert stamp_seconds(msg.transforms[0].header.stamp) == est.t
-        xyz, quat = tfo.link_transforms(biped, chain, biped.to_pin(est.q))
+        xyz, quat = tfo.link_transforms(chain, biped.to_pin(est.q))
         n = len(chain.pairs)
         assert [(tr.header.frame_id, tr.child_frame_id) for tr in msg.transforms] == [
             *chain.pairs, ("world", "cop_r"), ("world", "cop_l")]
@@ -107,3 +107,33 @@ def test_live_tf_and_wrenches_equal_offline(replay):
             if ld is not None:
                 np.testing.assert_allclose(live[n + j], ld.cop, atol=TOL)
                 np.testing.assert_allclose(p0, ld.cop, atol=TOL)
+
+
+def test_viewer_rate_throttles_by_stamp(rclpy_context):
+    """200 frames 10 ms apart with ``rate`` 25 Hz: every 4th goes out (by stamp, not by the
+    wall clock); a stamp going back (a replay restarting) goes out at once.
+    """
+    from builtin_interfaces.msg import Time
+
+    from exo_pipeline.nodes.base import output_qos
+    from exo_pipeline.nodes.ros_tools import RosTools
+    from exo_sensors.joint_filter import Estimate
+
+    from .conftest import spin_until
+
+    node = rclpy.create_node("exo_test_viewer_rate", context=rclpy_context)
+    executor = rclpy.executors.SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(node)
+    biped = parse_config(demo_raw()).biped()
+    tools = RosTools(node, biped, output_qos(500), True, rate=25.0)
+    got = collect(node, {tfo.TF: tf2_msgs.TFMessage})
+    zero = np.zeros(len(biped.model.names) - 1)
+    est = Estimate(0.0, zero, zero, zero, zero, zero, zero)
+    assert spin_until(executor, lambda: tools.pubs[tfo.TF].get_subscription_count() > 0)
+    stamps = [*range(200), 0, 1]  # 10 ms apart, then back to the start
+    for k in stamps:
+        tools.publish(est, {}, Time(sec=k // 100, nanosec=(k % 100) * 10_000_000))
+    assert spin_until(executor, lambda: len(got[tfo.TF]) >= 51, 10.0)
+    sent = [stamp_seconds(m.transforms[0].header.stamp) for m in got[tfo.TF]]
+    np.testing.assert_allclose(sent, [*np.arange(0, 200, 4) / 100, 0.0], atol=1e-9)
+    node.destroy_node()
