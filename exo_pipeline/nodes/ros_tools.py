@@ -5,7 +5,8 @@ of pressure (``/exo/ground_reaction/<foot>/cop``; the world-origin
 ``/exo/ground_reaction/<foot>`` too when the node has no estimated-GRF publisher of it) and
 the load arrows (``/exo/ground_reaction/markers``). Messages go out as CDR bytes, at most
 ``rate`` frames per second of stamp time (a viewer draws at about 60 Hz; a frame costs about
-0.2 ms), every frame when ``rate`` is 0.
+0.2 ms), every frame when ``rate`` is 0, and only while a reader is matched (volatile
+durability: a sample written to no reader reaches no one).
 """
 
 from __future__ import annotations
@@ -53,6 +54,8 @@ class RosTools:
 
     def publish(self, est: Estimate, loads: Mapping[str, Any], stamp: Any) -> None:
         """The records at ``est`` with ``loads`` (foot -> object with a world ``.wrench``)."""
+        if not any(p.get_subscription_count() for p in self.pubs.values()):
+            return
         stamp_ns = int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
         last = self._last_ns
         if last is not None and 0 <= stamp_ns - last < 0.9 * self.period_ns:
