@@ -1,10 +1,12 @@
 """What the viewer topics (/robot_description, /tf, the feet's wrenches and load arrows:
 ``exo_pipeline.tf_outputs``) cost ``exo process``: time and output-bag size with and without.
 
-Usage: ``.venv/bin/python bench/ros_tools_cost.py [--bag BAG --config CFG] [--repeat 3]``
-(default: the demo bag, ``bags/walk_5kmh`` with ``config/demo.yaml``). Each run is a whole
-``process_bag`` with an output bag; "without" replaces the one hook by a no-op. Reported: the
-best wall time of ``--repeat`` runs, and the bag's bytes per topic group.
+Usage: ``.venv/bin/python bench/ros_tools_cost.py [--bag BAG --config CFG] [--repeat 3]
+[--live N]`` (default: the demo bag, ``bags/walk_5kmh`` with ``config/demo.yaml``). Each run
+is a whole ``process_bag`` with an output bag; "without" replaces the one hook by a no-op.
+Reported: the best wall time of ``--repeat`` runs and the bag size. ``--live N`` also times
+the live node's per-frame call (``nodes.ros_tools.RosTools.publish``, every frame, a reader
+matched on every topic in the same process, loopback DDS): best of five runs of N frames.
 """
 
 from __future__ import annotations
@@ -40,7 +42,10 @@ def main() -> None:
     ap.add_argument("--bag", type=Path, default=DEMO_BAG)
     ap.add_argument("--config", type=Path, default=DEMO_CONFIG)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--live", type=int, default=0, metavar="N", help="also time N live frames")
     args = ap.parse_args()
+    if args.live:
+        live(args.live)
     with tempfile.TemporaryDirectory() as tmpdir:
         rows = {}
         for with_tools in (False, True):
@@ -59,6 +64,39 @@ def main() -> None:
         (s0, b0, _), (s1, b1, _) = rows[False], rows[True]
         print(f"cost: +{s1 - s0:.2f} s ({100 * (s1 / s0 - 1):.0f} %), +{(b1 - b0) / 1e6:.2f} MB "
               f"({100 * (b1 / b0 - 1):.0f} %)")
+
+
+def live(frames: int) -> None:
+    """Microseconds per frame of the live viewer topics with a reader matched."""
+    import numpy as np
+    import rclpy
+    from builtin_interfaces.msg import Time
+    from rclpy.context import Context
+
+    from exo_msgs_py.dds import configure_loopback
+    from exo_pipeline.nodes.base import output_qos
+    from exo_pipeline.nodes.ros_tools import _TYPES, RosTools
+    from exo_sensors.joint_filter import Estimate
+
+    configure_loopback()
+    ctx = Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node("exo_bench_ros_tools", context=ctx)
+    biped = load_config(DEMO_CONFIG).biped()
+    tools = RosTools(node, biped, output_qos(10), True)
+    for topic, msgtype, _ in tools.records.frame(0, biped.to_pin(np.zeros(9)), {}):
+        node.create_subscription(_TYPES[msgtype], topic, lambda _m: None, output_qos(10))
+    est = Estimate(0.0, *(np.full(9, 0.1),) * 6)
+    load = type("Load", (), {"wrench": np.array([10.0, 0.0, 600.0, 0.0, -30.0, 0.0])})()
+    best = np.inf
+    for _ in range(5):
+        start = time.perf_counter()
+        for k in range(frames):
+            tools.publish(est, {"foot_r": load}, Time(sec=k // 1000, nanosec=k % 1000 * 10**6))
+        best = min(best, (time.perf_counter() - start) / frames)
+    print(f"live RosTools.publish: {best * 1e6:.0f} us per frame (best of 5 x {frames})")
+    node.destroy_node()
+    rclpy.shutdown(context=ctx)
 
 
 if __name__ == "__main__":
