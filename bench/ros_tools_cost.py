@@ -4,9 +4,10 @@
 Usage: ``.venv/bin/python bench/ros_tools_cost.py [--bag BAG --config CFG] [--repeat 3]
 [--live N]`` (default: the demo bag, ``bags/walk_5kmh`` with ``config/demo.yaml``). Each run
 is a whole ``process_bag`` with an output bag; "without" replaces the one hook by a no-op.
-Reported: the best wall time of ``--repeat`` runs and the bag size. ``--live N`` also times
-the live node's per-frame call (``nodes.ros_tools.RosTools.publish``, every frame, a reader
-matched on every topic in the same process, loopback DDS): best of five runs of N frames.
+Reported: the best wall time of ``--repeat`` runs (with and without alternating) and the
+bag size. ``--live N`` also times the live node's per-frame call
+(``nodes.ros_tools.RosTools.publish``, every frame, a reader matched on every topic in the
+same process, loopback DDS): best of five runs of N frames.
 """
 
 from __future__ import annotations
@@ -27,9 +28,18 @@ def _size(path: Path) -> int:
     return sum(f.stat().st_size for f in path.rglob("*") if f.is_file())
 
 
+HOOK: list[float] = []  # seconds spent inside write_ros_tools, one entry per run
+
+
+def _timed_hook(*args: object, **kwargs: object) -> None:
+    start = time.perf_counter()
+    write_ros_tools(*args, **kwargs)  # type: ignore[arg-type]
+    HOOK.append(time.perf_counter() - start)
+
+
 def run(bag: Path, config: Path, out: Path, with_tools: bool) -> float:
     """Wall seconds of one process_bag with output bag ``out``."""
-    offline.write_ros_tools = write_ros_tools if with_tools else (lambda *a, **k: None)
+    offline.write_ros_tools = _timed_hook if with_tools else (lambda *a, **k: None)
     cfg = load_config(config)
     start = time.perf_counter()
     offline.process_bag(bag, cfg, out, show_progress=False)
@@ -47,13 +57,13 @@ def main() -> None:
     if args.live:
         live(args.live)
     with tempfile.TemporaryDirectory() as tmpdir:
-        rows = {}
-        for with_tools in (False, True):
-            times = []
-            for i in range(args.repeat):
+        times: dict[bool, list[float]] = {False: [], True: []}
+        for i in range(args.repeat):  # alternating, so a change in machine load hits both
+            for with_tools in (False, True):
                 out = Path(tmpdir) / f"out_{with_tools}_{i}"
-                times.append(run(args.bag, args.config, out, with_tools))
-            rows[with_tools] = (min(times), _size(out), bag_topics(out))
+                times[with_tools].append(run(args.bag, args.config, out, with_tools))
+        rows = {w: (min(times[w]), _size(Path(tmpdir) / f"out_{w}_0"),
+                    bag_topics(Path(tmpdir) / f"out_{w}_0")) for w in (False, True)}
         added = sum(n for _, n in rows[True][2].values()) - sum(
             n for _, n in rows[False][2].values())
         print(f"{args.bag.name}: {added} messages added")
@@ -62,6 +72,8 @@ def main() -> None:
             print(f"{'with' if with_tools else 'without':<16}{sec:>9.2f}{size / 1e6:>9.2f}"
                   f"{len(tops):>8}")
         (s0, b0, _), (s1, b1, _) = rows[False], rows[True]
+        print(f"inside write_ros_tools: best {min(HOOK):.2f} s, median "
+              f"{sorted(HOOK)[len(HOOK) // 2]:.2f} s")
         print(f"cost: +{s1 - s0:.2f} s ({100 * (s1 / s0 - 1):.0f} %), +{(b1 - b0) / 1e6:.2f} MB "
               f"({100 * (b1 / b0 - 1):.0f} %)")
 
