@@ -74,27 +74,36 @@ def _floats(text: str | None, default: str) -> np.ndarray:
     return np.array([float(x) for x in (text or default).split()], float)
 
 
+def _attribute(joint: ET.Element, tag: str, name: str) -> str | None:
+    """``name`` of the joint's ``<tag>`` child, None when either is missing."""
+    child = joint.find(tag)
+    return None if child is None else child.get(name)
+
+
+def _link(joint: ET.Element, tag: str) -> str:
+    link = _attribute(joint, tag, "link")
+    if not link:
+        raise ValueError(f"URDF joint {joint.get('name')!r} has no <{tag} link=...>")
+    return link
+
+
 def urdf_chain(biped: Biped) -> Chain:
     """Every joint of the biped's URDF, in file order; a root link other than ``world`` gets
     a fixed ``world`` parent (where Pinocchio puts the root).
     """
     kinds = {"fixed": 0, "revolute": 1, "continuous": 1, "prismatic": 2}
-    rows = []
+    rows: list[tuple[tuple[str, str], int, int, np.ndarray, np.ndarray, np.ndarray]] = []
     for j in ET.fromstring(biped.urdf).iter("joint"):
         kind = j.get("type", "")
         if kind not in kinds:
             raise ValueError(f"URDF joint {j.get('name')!r}: type {kind!r} not supported")
-        origin = j.find("origin")
-        axis = _floats(j.find("axis").get("xyz") if j.find("axis") is not None else None,
-                       "1 0 0")
+        axis = _floats(_attribute(j, "axis", "xyz"), "1 0 0")
         coord = -1
         if kinds[kind]:
-            jid = biped.model.getJointId(j.get("name", ""))
-            coord = biped.model.joints[jid].idx_q
-        rows.append(((j.find("parent").get("link"), j.find("child").get("link")),  # type: ignore[union-attr]
-                     kinds[kind], coord,
-                     _floats(origin.get("xyz") if origin is not None else None, "0 0 0"),
-                     _floats(origin.get("rpy") if origin is not None else None, "0 0 0"),
+            coord = biped.model.joints[biped.model.getJointId(j.get("name", ""))].idx_q
+        rows.append(((_link(j, "parent"), _link(j, "child")), kinds[kind], coord,
+                     _floats(_attribute(j, "origin", "xyz"), "0 0 0"),
+                     _floats(_attribute(j, "origin", "rpy"), "0 0 0"),
                      axis / np.linalg.norm(axis)))
     children = {r[0][1] for r in rows}
     roots = sorted({r[0][0] for r in rows} - children)
@@ -102,10 +111,10 @@ def urdf_chain(biped: Biped) -> Chain:
         rows = [((WORLD, r), 0, -1, np.zeros(3), np.zeros(3), np.array([1.0, 0, 0]))
                 for r in roots] + rows
     rot = Rotation.from_euler("xyz", np.array([r[4] for r in rows]))  # URDF rpy: fixed axes
-    axis = np.array([r[5] for r in rows])
+    axes = np.array([r[5] for r in rows])
     return Chain(tuple(r[0] for r in rows), np.array([r[1] for r in rows]),
                  np.array([r[2] for r in rows]), np.array([r[3] for r in rows]), rot.as_quat(),
-                 axis, rot.apply(axis))
+                 axes, rot.apply(axes))
 
 
 def _multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
