@@ -5,10 +5,10 @@ The suite runs as ``exo run`` in a child process (DDS on loopback, a random doma
 process publishes, at each rate, one ``/joint_states/measured`` (best effort, like a driver),
 then two ``/forceplate/<name>/wrench`` and four ``/imu/<segment>`` samples per tick, all
 stamped with the wall clock read before the first, and subscribes ``/exo/joint_torques``
-(reliable). The chain EKF costs
-about 1 ms a step, too much for 1 kHz, so the joint-state node is told to subscribe the four
-IMU topics and only count them (``monitored_imus``): they are real subscription load, and
-the measured path is joint state -> Kalman -> estimate -> inverse dynamics -> torques.
+(reliable). The chain EKF is too costly for 1 kHz, so the joint-state node is told to
+subscribe the four IMU topics and only count them (``monitored_imus``): they are real
+subscription load, and the measured path is joint state -> Kalman -> estimate -> inverse
+dynamics -> torques.
 
 Latency = receive time here - input stamp, so it includes the last DDS hop (suite -> this
 process); the torque was published a little earlier. Drops = joint-state ticks sent without a

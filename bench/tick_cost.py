@@ -5,7 +5,7 @@ Builds the suite's joint-state and inverse-dynamics nodes (real rclpy nodes and 
 the in-process estimate hop, no executor) and calls their subscription callbacks directly with
 the live bench's raw CDR samples, stamped 1 ms apart: two plate wrenches, one joint state and
 four counted IMU samples per tick, as ``live_bench.py`` sends them. What it leaves out is the
-executor and transport (about 20 us of the main thread per message, measured separately) and
+executor and transport (``receive_cost.py`` measures those) and
 the torque publication to a matched reader (none here).
 
     .venv/bin/python bench/tick_cost.py            # us of CPU per tick, 6 blocks of 2,000

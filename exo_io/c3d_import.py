@@ -1,32 +1,10 @@
 """A C3D file (markers and force plates) into a contract bag plus a starter config
 (``exo import c3d``), read with ezc3d.
 
-Markers: ``POINT`` data in ``POINT:UNITS`` (mm, cm or m) to metres in ``world``; a marker with
-a negative residual (or NaN) is NaN (occluded). Lab axes to REP-103 ``world`` by an axis map
-(``world = R @ lab``), ``"x,y,z"`` by default (a z-up lab whose x is the walking direction);
-``"x,-z,y"`` for a y-up lab (OpenSim's), ``"y,-x,z"`` for a lab walking along +y.
-
-Force plates (``FORCE_PLATFORM``; types 2, 3 and 4). Analog channels come scaled by ezc3d
-(``(raw - OFFSET) * SCALE * GEN_SCALE``); forces in N, moments converted from
-``ANALOG:UNITS`` (``Nmm``/``N.mm``, ``Nm``/``N.m``; volts for type 4). Per plate:
-
-* type 2: channels ``CHANNEL(1:6)`` are Fx Fy Fz Mx My Mz on the plate about its transducer
-  origin, in plate axes;
-* type 4: the same six from ``CAL_MATRIX(:, :, plate) @ channels`` (rows Fx..Mz, C3D's
-  column-major order; moments in N x ``POINT:UNITS``);
-* type 3 (Kistler, 8 channels fx12 fx34 fy14 fy23 fz1 fz2 fz3 fz4): Fx = fx12 + fx34,
-  Fy = fy14 + fy23, Fz = fz1 + fz2 + fz3 + fz4, Mx = b (fz1 + fz2 - fz3 - fz4),
-  My = a (-fz1 + fz2 + fz3 - fz4), Mz = b (fx34 - fx12) + a (fy14 - fy23), with
-  ``ORIGIN = (a, b, az0)``: sensor offsets and the sensor plane's depth.
-
-Plate axes from ``CORNERS`` (quadrants +x+y, -x+y, -x-y, +x-y in plate axes: x towards
-corners 1 and 4, y towards 1 and 2, z = x cross y, down into the plate); ``ORIGIN`` is the
-vector from the transducer origin to the surface centre in plate axes (type 3: (0, 0, az0)),
-its z negative (a positive z, a common mis-storage, flips all three, as Visual3D does). The
-contract plate frame is the surface centre (the corners' mean) with x the plate's x and z up
-(C3D's y and z negated; kept when the corners already give a z up); the wrench is the
-plate's load on the body (the negated measured load) about that centre, in that frame; its
-pose goes into the config.
+Markers go to metres in REP-103 ``world`` through a signed lab-axis map (occluded = NaN);
+force plates of types 2, 3 and 4 become ``/forceplate/fp<n>/wrench`` in a plate frame at the
+surface centre with z up, as the load on the body, their poses written to the config. The
+conventions, the type-3 channel formulas and what is refused: ``docs/import.md``.
 """
 
 from __future__ import annotations

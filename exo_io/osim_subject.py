@@ -3,21 +3,10 @@ masses, COMs and inertias, foot geometry, hip separation, the HAT lumped from ev
 the hips, the knee's moving centre, and the offsets that map OpenSim's coordinates onto the
 project's (``exo config --from-osim``, ``exo import opensim``).
 
-Models: Gait2354, Gait2392, Gait10dof18musc and Rajagopal-style, i.e. bodies ``pelvis``,
-``femur_<s>``, ``tibia_<s>``, ``talus_<s>``, ``calcn_<s>``, ``toes_<s>`` and anything else
-(torso, arms, head) lumped into the HAT at the model's zero pose (lumbar extension as given).
-Joints are found by their child body, not their name. OpenSim's ground is X forward, Y up,
-Z right; a rotation about OpenSim's +Z is one about the project's -y (hip flexion's sense).
-
-Frames. The project's HAT frame is OpenSim's pelvis turned by ``tilt_offset`` so that the
-HAT centre of mass lies on its z axis; the thigh frame is the femur turned by
-``thigh_offset`` onto the hip-knee line (knee at knee_angle = 0); the shank frame is the tibia
-turned by ``shank_offset`` onto the knee-ankle line; the foot frame is the talus frame. So
-(:func:`project_coordinates`) ``pelvis_tilt = tilt + tilt_offset``,
-``hip = hip_flexion - tilt_offset + thigh_offset``,
-``knee = -knee_angle + thigh_offset - shank_offset``, ``ankle = ankle_angle - shank_offset``,
-and COMs off a segment's axis are kept (``com_x``): the mapping is exact for a planar model.
-The pelvis translations move from OpenSim's pelvis origin to the hip-centre midpoint.
+Gait2354, Gait2392, Gait10dof18musc and Rajagopal-style models; joints are found by their
+child body. The segment frames are OpenSim's turned onto the joint-centre lines, so the
+coordinate map (:func:`project_coordinates`) is a set of constant offsets and exact for a
+planar model; the formulas and what is refused: ``docs/import.md``.
 """
 
 from __future__ import annotations

@@ -2,10 +2,10 @@
 
 The live nodes publish ``bytes`` (``publisher.publish(raw)`` sends them unchanged) and take
 ``/joint_states/measured`` raw: building an rclpy message validates every array element in
-Python and converting it to C copies it again, about 20-40 us a message; these encoders and
-the decoder cost a few. The layout is plain CDR (XCDR1) as Fast DDS writes it: a 4-byte
-encapsulation header (``00 01`` = little endian), then fields aligned to their size counted
-from the end of that header.
+Python and converting it to C copies it again, which costs several times what these
+encoders and the decoder do (``docs/live.md``). The layout is plain CDR (XCDR1) as Fast
+DDS writes it: a 4-byte encapsulation header (``00 01`` = little endian), then fields
+aligned to their size counted from the end of that header.
 """
 
 from __future__ import annotations
