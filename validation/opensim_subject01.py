@@ -1,37 +1,15 @@
 """OpenSim files (.mot/.sto, GRF, .osim) read into the project's model, and the comparison of
-the project's inverse dynamics with OpenSim's on the example walking trial ``subject01``.
+the project's inverse dynamics with OpenSim's on the example walking trial ``subject01``:
+an external, published reference for the torques on real data.
 
 Data: OpenSim's Gait10dof18musc example (opensim-org/opensim-models, CC BY 3.0; data by
 J. Higginson and C. John, University of Delaware, John et al. 2012, CMBBE; OpenSim: Delp et al.
 2007, Seth et al. 2018), shipped in ``validation/opensim_subject01_walk/`` (its ``SOURCE.md``:
-provenance, licence, checksums).
-
-Conventions. OpenSim ground: X forward, Y up, Z right; REP-103 ``world``: x = X, y = -Z,
-z = Y (a proper rotation, so cross products carry over). A rotation about OpenSim's +Z is a
-rotation about REP-103 -y, the axis of the project's pelvis_tilt, hip and ankle, so
-``pelvis_tilt``, ``hip_flexion`` and ``ankle_angle`` keep their sign and the knee is
-``knee = -knee_angle``.
-
-Model mapping (planar, 9 coordinates). HAT = pelvis + torso welded at a fixed lumbar angle
-(the trial's mean by default); shank = tibia; foot = talus + calcn + toes (welded in OpenSim
-too). The project's HAT centre of mass lies on the pelvis z axis, OpenSim's lies ahead of it,
-so the project's pelvis frame is turned by ``tilt_offset`` against OpenSim's: project
-``pelvis_tilt = tilt + tilt_offset`` and ``hip = hip_flexion - tilt_offset``. Segment angles
-(thigh = pelvis_tilt + hip) are unchanged and so are the generalized forces: the mapping is
-exact for the rigid HAT. The thigh frame is turned by ``thigh_offset`` (-0.65 deg) onto the
-hip-knee line at knee_angle = 0 (added to hips and knees; exact but for the femur COM's 2 mm
-off that line). The pelvis translations are moved from OpenSim's pelvis origin to the
-hip-centre midpoint. The foot COM is exact (the project's toe point is placed on the line
-through it); heel/toe/sole frames are approximate (unused with fixed plate feet).
-
-What remains different from OpenSim is the knee: a fixed centre here, a tibia origin that
-translates with knee_angle (Yamaguchi-Zajac CustomJoint, up to about 1 cm) there. Emulating it
-(``compare_subject01(knee="moving")``) reproduces OpenSim's moments to 0.02 N m RMS with
-OpenSim's filter, so it accounts for the whole difference. The product's version of that
-knee is ``subject.knee: osim`` (:mod:`exo_dynamics.knee_path`, written by
-``exo import opensim`` / ``exo config --from-osim``, :mod:`exo_io.osim_subject`). The lumbar
-joint moves the pelvis residuals only: in a floating-base RNEA a joint's torque depends on its
-distal subtree alone.
+provenance, licence, checksums). OpenSim's axes become REP-103 ``world`` (x = X, y = -Z,
+z = Y) and its segments are mapped onto the planar model by constant frame offsets, exact for
+the rigid HAT; what remains different is OpenSim's translating knee, which
+``compare_subject01(knee="moving")`` emulates. The mapping and the results:
+``docs/accuracy.md`` (Validation against OpenSim).
 """
 
 from __future__ import annotations
