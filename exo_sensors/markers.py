@@ -1,26 +1,10 @@
 """Markers -> joint centres -> sagittal coordinates (seed 002's Helen Hayes set-up).
 
-Marker map (config ``markers:``; Helen Hayes is the default): pelvis RASI, LASI, SACR; per
-leg THI (thigh wand), KNE (lateral femoral epicondyle), TIB (tibia wand), ANK (lateral
-malleolus), HEE, TOE; a 16th marker (OFFSET) only breaks the left/right symmetry.
-
-* Pelvis frame: origin at the ASIS midpoint, y from RASI to LASI, x forward (SACR to the
-  origin, made orthogonal to y), z = x cross y.
-* Hip joint centre: Bell, Brand and Pedersen (1989), "Prediction of hip joint centre
-  location from external landmarks", Hum. Mov. Sci. 8:3-16: 30 % of the inter-ASIS
-  distance (IAD) distal, 14 % medial and 22 % posterior to each ASIS, in the pelvis frame.
-* Knee and ankle centres: seed 002 eq. 4, ``p = p_lateral + 0.5 * width * u``, ``u`` the
-  unit normal of the shank triangle KNE-TIB-ANK (its eqs. 1-3, Table 3), pointing medially
-  (toward the hip-centre midpoint); ``width`` is the measured knee or ankle width (lateral
-  marker centre to its medial mirror). The tibia wand must lie in the plane of the knee and
-  ankle markers (as labs align it); the thigh wand only labels the thigh.
-* Sagittal angles (x-z projection, DESIGN signs): thigh from hip->knee, shank from
-  knee->ankle, foot from HEE->TOE (markers at equal height above the sole), pelvis tilt from
-  SACR->ASIS midpoint; pelvis_x/z = midpoint of the hip centres.
-
-Occlusion: a NaN marker makes only the coordinates that need it NaN (the Kalman filter then
-predicts them). Offline, gaps up to ``max_gap`` s are first bridged per marker by a cubic
-spline through the valid samples around them; longer gaps stay NaN.
+Hip joint centres by Bell, Brand and Pedersen (1989) from the pelvis markers, knee and ankle
+centres from the lateral marker and half the measured joint width (seed 002 eq. 4), sagittal
+angles from the x-z projection of the segment lines. An occluded (NaN) marker blanks only
+the coordinates that need it; offline, short gaps are bridged per marker by a cubic spline.
+The marker map, the frames and the formulas: ``docs/pipeline.md``.
 """
 
 from __future__ import annotations

@@ -1,24 +1,12 @@
 """Synthetic IMU streams from trial kinematics: noise, bias, any rate, and a harder walk.
 
-The readings do not come from the estimator's measurement model (:mod:`exo_sensors.imu_model`)
-but from forward kinematics alone: each sensor's pose (segment placement from Pinocchio's
-``forwardKinematics`` times its mounting, plus any soft-tissue motion) is evaluated at
-``t - h``, ``t`` and ``t + h``, as on a grid at ``1 / h`` Hz sampled at the output times.
-The specific force is the second central difference of the sensor origin minus gravity,
-rotated into the sensor axes; the angular velocity is the log map of the relative rotation
-``R(t - h)^T R(t + h)`` over ``2 h``. With ``h`` = 0.25 ms the truncation error
-(``h^2 / 12`` times the fourth derivative of the position, at most about 1e5 m/s^4 in this
-gait) is below 1e-3 m/s^2 and round-off (``eps / h^2`` per metre) about 4e-9 m/s^2.
-
-Defaults describe a consumer MEMS IMU strapped to a segment after a standstill bias
-calibration: gyro white noise 0.01 rad/s per sample and a residual constant bias drawn with
-0.005 rad/s std per axis; accelerometer white noise 0.05 m/s^2 and bias 0.05 m/s^2 std per
-axis; optional orientation (an on-board AHRS) with 1 deg noise per axis.
-
-:class:`HardWalk` adds what real body-worn sensors have (DESIGN.md, "Facts"): soft-tissue
-oscillation at about 10 Hz through each leg's stance, mountings that differ from the ones
-the estimator is told, sensor axes misaligned out of the sagittal plane, and a pelvis whose
-translation does not follow the legs (see :class:`SwayedKinematics`).
+The readings come from forward kinematics alone, not from the estimator's measurement model
+(:mod:`exo_sensors.imu_model`), so a test against them can catch a bug in that model: each
+sensor's pose is evaluated at ``t - h``, ``t`` and ``t + h``; the specific force is the
+second central difference of its origin minus gravity, the angular velocity the log map of
+the relative rotation. :class:`HardWalk` adds what real body-worn sensors have: soft tissue,
+mountings other than those the estimator is told, misaligned axes, pelvis sway
+(:class:`SwayedKinematics`). The error bounds and the default noise: ``docs/accuracy.md``.
 """
 
 from __future__ import annotations
