@@ -13,6 +13,12 @@ Two published tables are shipped:
 
 Every segment value can be overridden (``length``, ``mass``, ``com`` as a fraction of length
 from the proximal joint, ``inertia`` about the COM for the sagittal axis in kg m^2).
+
+Optionally (:func:`with_trunk`) the HAT is split into a pelvis and a torso on a lumbar joint.
+The pelvis takes its parameters from OpenSim's gait models (gait2392 / Gait10dof18musc,
+Anderson and Pandy 1999, scaled to the subject's height and mass: ``subject01.osim`` in
+``validation/opensim_subject01_walk``); the torso is the rest of the HAT, so that with the
+lumbar joint at zero pelvis and torso are the HAT exactly (same mass, COM and inertia).
 """
 
 from __future__ import annotations
@@ -73,6 +79,14 @@ ANKLE_HEIGHT = 0.039  # ankle joint above the sole
 HEEL_BEHIND_ANKLE = 0.25  # heel lies this fraction of foot length behind the ankle
 HIP_SEPARATION = 0.10  # distance between the hip joint centres (display only in the plane)
 
+# Pelvis of the split HAT, from subject01.osim (1.803 m, 72.6 kg): pelvis 11.375 kg, COM
+# 0.0677 m above the hip-centre midpoint, Izz 0.0587 kg m^2 (gyration 0.0718 m); back joint
+# 0.1512 m above and 0.0307 m behind that midpoint. Fractions of body mass / height.
+PELVIS_MASS = 0.157
+PELVIS_COM = 0.0375  # above the hip-centre midpoint
+PELVIS_GYRATION = 0.040
+LUMBAR_AT = (-0.0170, 0.0839)  # lumbar joint (x, z) from the hip-centre midpoint
+
 
 @dataclass(frozen=True)
 class Segment:
@@ -95,6 +109,30 @@ class FootGeometry:
 
 
 @dataclass(frozen=True)
+class PlanarBody:
+    """Mass (kg), COM (x, z) in its frame (m) and sagittal inertia about the COM (kg m^2)."""
+
+    mass: float
+    com: tuple[float, float]
+    inertia: float
+
+
+@dataclass(frozen=True)
+class Trunk:
+    """The HAT as a pelvis and a torso on a lumbar joint (axis -y, as pelvis_tilt).
+
+    Pelvis frame: origin at the hip-centre midpoint, x forward and z up when upright. The
+    lumbar joint sits at ``lumbar`` (x, z) in it; the torso frame has its origin there and is
+    the pelvis frame turned by the lumbar angle (torso angle = pelvis_tilt + lumbar, positive
+    leaning back: OpenSim's lumbar_extension).
+    """
+
+    pelvis: PlanarBody
+    torso: PlanarBody
+    lumbar: tuple[float, float]
+
+
+@dataclass(frozen=True)
 class Subject:
     """A subject's segments, the same for the right and left leg."""
 
@@ -105,6 +143,7 @@ class Subject:
     foot: FootGeometry
     hip_separation: float
     extra: dict[str, Any] = field(default_factory=dict)
+    trunk: Trunk | None = None  # None: pelvis and torso welded into the HAT
 
     @property
     def total_mass(self) -> float:
@@ -182,3 +221,40 @@ def _override(seg: Segment, frac: SegmentFractions, values: dict[str, float]) ->
         raise AnthropometryError(f"segment {seg.name}: com is a fraction of length, got {com_frac}")
     inertia = float(values.get("inertia", mass * (frac.gyration * length) ** 2))
     return replace(seg, length=length, mass=mass, com=com_frac * length, inertia=inertia)
+
+
+def _parallel_axis(parts: list[tuple[float, tuple[float, float], float]],
+                   about: tuple[float, float]) -> float:
+    return sum(i + m * ((c[0] - about[0]) ** 2 + (c[1] - about[1]) ** 2) for m, c, i in parts)
+
+
+def with_trunk(subject: Subject, pelvis: PlanarBody | None = None,
+               lumbar: tuple[float, float] | None = None) -> Subject:
+    """``subject`` with its HAT split into pelvis and torso on a lumbar joint.
+
+    ``pelvis`` (default: :data:`PELVIS_MASS`, :data:`PELVIS_COM`, :data:`PELVIS_GYRATION`
+    scaled to the subject) and ``lumbar`` (default :data:`LUMBAR_AT` times height) in the
+    pelvis frame; the torso is the HAT less the pelvis, so that at lumbar = 0 the two bodies
+    have the HAT's mass, COM and inertia (the welded model's dynamics exactly).
+    """
+    hat, h = subject.segments["hat"], subject.height
+    if pelvis is None:
+        m = PELVIS_MASS * subject.mass
+        pelvis = PlanarBody(m, (0.0, PELVIS_COM * h), m * (PELVIS_GYRATION * h) ** 2)
+    if lumbar is None:
+        lumbar = (LUMBAR_AT[0] * h, LUMBAR_AT[1] * h)
+    mt = hat.mass - pelvis.mass
+    if not 0.0 < pelvis.mass < hat.mass:
+        raise AnthropometryError(f"pelvis mass {pelvis.mass:.3g} kg must be below the HAT's "
+                                 f"{hat.mass:.3g} kg")
+    ct = (-pelvis.mass * pelvis.com[0] / mt,
+          (hat.mass * hat.com - pelvis.mass * pelvis.com[1]) / mt)
+    hat_c = (0.0, hat.com)
+    it = hat.inertia - _parallel_axis([(pelvis.mass, pelvis.com, pelvis.inertia),
+                                       (mt, ct, 0.0)], hat_c)
+    if it <= 0.0:
+        raise AnthropometryError(
+            f"the pelvis ({pelvis}) leaves the torso no inertia: the HAT's is {hat.inertia:.3g}"
+        )
+    torso = PlanarBody(mt, (ct[0] - lumbar[0], ct[1] - lumbar[1]), it)
+    return replace(subject, trunk=Trunk(pelvis, torso, (float(lumbar[0]), float(lumbar[1]))))

@@ -15,6 +15,7 @@ from exo_dynamics.urdf import subject_urdf
 BASE = ("pelvis_x", "pelvis_z", "pelvis_tilt")
 JOINTS = ("hip_r", "knee_r", "ankle_r", "hip_l", "knee_l", "ankle_l")
 COORDINATES = BASE + JOINTS
+LUMBAR = "lumbar"  # optional: torso = pelvis_tilt + lumbar (exo_dynamics.anthropometry.Trunk)
 FEET = ("foot_r", "foot_l")
 FOOT_FRAMES = ("heel", "toe", "sole")
 
@@ -28,7 +29,9 @@ class Biped:
     """A Pinocchio model with the name maps the pipeline needs.
 
     ``idx`` maps a coordinate name to its index in q (nq == nv for this planar model), so a
-    vector ordered as :data:`COORDINATES` is ``x[biped.order]``.
+    vector ordered as :data:`COORDINATES` is ``x[biped.order]``. A model with a ``lumbar``
+    joint has :attr:`coordinates` = :data:`COORDINATES` + (``lumbar``,); a vector of the nine
+    :data:`COORDINATES` then holds the lumbar joint at zero (the welded trunk).
     """
 
     model: pin.Model
@@ -49,18 +52,35 @@ class Biped:
         """Indices in q of :data:`COORDINATES`, in that order (computed once)."""
         return np.array([self.idx[c] for c in COORDINATES])
 
+    @property
+    def has_lumbar(self) -> bool:
+        """True when the trunk has a lumbar joint (else pelvis and torso are welded)."""
+        return LUMBAR in self.idx
+
+    @cached_property
+    def coordinates(self) -> tuple[str, ...]:
+        """All coordinates: :data:`COORDINATES`, then ``lumbar`` when the model has one."""
+        return COORDINATES + ((LUMBAR,) if self.has_lumbar else ())
+
+    @cached_property
+    def full_order(self) -> np.ndarray:
+        """Indices in q of :attr:`coordinates`, in that order."""
+        return np.array([self.idx[c] for c in self.coordinates])
+
     @cached_property
     def _to_pin_index(self) -> np.ndarray | None:
-        """``order``'s inverse when :data:`COORDINATES` are all of q (else None)."""
+        """``full_order``'s inverse when :attr:`coordinates` are all of q (else None)."""
         nv = self.model.nv
-        if len(COORDINATES) != nv:
+        if len(self.coordinates) != nv:
             return None
         inv = np.empty(nv, int)
-        inv[self.order] = np.arange(nv)
+        inv[self.full_order] = np.arange(nv)
         return inv
 
     def to_pin(self, values: np.ndarray) -> np.ndarray:
-        """Reorder a vector from :data:`COORDINATES` order to Pinocchio's q order."""
+        """Reorder a vector from :data:`COORDINATES` (or :attr:`coordinates`) order to
+        Pinocchio's q order; coordinates not given are zero.
+        """
         inv = self._to_pin_index
         values = np.asarray(values, float)
         if inv is not None and values.shape == inv.shape:
@@ -73,6 +93,10 @@ class Biped:
         """Reorder a Pinocchio vector (or rows of them) to :data:`COORDINATES` order."""
         return np.asarray(values).take(self.order, -1)
 
+    def from_pin_full(self, values: np.ndarray) -> np.ndarray:
+        """Reorder a Pinocchio vector (or rows of them) to :attr:`coordinates` order."""
+        return np.asarray(values).take(self.full_order, -1)
+
 
 def build_from_urdf(urdf: str) -> Biped:
     """Build the model from URDF text; check it has the planar biped's coordinates."""
@@ -84,8 +108,11 @@ def build_from_urdf(urdf: str) -> Biped:
         if not model.existJointName(name):
             raise ModelError(f"URDF has no joint named {name!r} (needs {COORDINATES})")
         idx[name] = model.joints[model.getJointId(name)].idx_q
-    if model.nq != len(COORDINATES):
-        raise ModelError(f"URDF has {model.nq} coordinates, expected {len(COORDINATES)}")
+    if model.existJointName(LUMBAR):
+        idx[LUMBAR] = model.joints[model.getJointId(LUMBAR)].idx_q
+    if model.nq != len(idx):
+        raise ModelError(f"URDF has {model.nq} coordinates, expected {len(idx)}: "
+                         f"{COORDINATES} and optionally {LUMBAR!r}")
     frames: dict[str, int] = {}
     for side in ("r", "l"):
         for f in FOOT_FRAMES:

@@ -5,7 +5,9 @@ Chain: ``world`` -pelvis_x (prismatic x)- ``pelvis_x_link`` -pelvis_z (prismatic
 ``pelvis`` -hip (axis -y)- ``thigh`` -knee (axis +y)- ``shank`` -ankle (axis -y)- ``foot``
 with fixed ``heel``, ``toe`` and ``sole`` frames. With every coordinate zero the model stands
 upright, so ``thigh = pelvis_tilt + hip``, ``shank = thigh - knee``, ``foot = shank + ankle``
-(DESIGN.md). The pelvis frame origin is the midpoint of the hip joint centres.
+(DESIGN.md). The pelvis frame origin is the midpoint of the hip joint centres. With a
+:class:`~exo_dynamics.anthropometry.Trunk` the ``pelvis`` link carries the pelvis alone and a
+``torso`` link hangs on it by the ``lumbar`` joint (axis -y: torso = pelvis_tilt + lumbar).
 """
 
 from __future__ import annotations
@@ -68,19 +70,27 @@ def subject_urdf(subject: Subject, name: str = "exo_planar_biped") -> str:
     seg = subject.segments
     hat, thigh, shank, foot = seg["hat"], seg["thigh"], seg["shank"], seg["foot"]
     geo = subject.foot
+    trunk = subject.trunk
+    if trunk is None:
+        pelvis = _inertial(hat.mass, (0.0, 0.0, hat.com), hat.inertia, hat.inertia)
+    else:
+        p = trunk.pelvis
+        pelvis = _inertial(p.mass, (p.com[0], 0.0, p.com[1]), p.inertia, p.inertia)
     parts = [
         _link("world"),
         _link("pelvis_x_link"),
         _link("pelvis_z_link"),
-        _link(
-            "pelvis",
-            _inertial(hat.mass, (0.0, 0.0, hat.com), hat.inertia, hat.inertia),
-            _visual_rod(hat.length, direction=1.0, radius=0.12),
-        ),
+        _link("pelvis", pelvis, _visual_rod(hat.length, direction=1.0, radius=0.12)),
         _joint("pelvis_x", "prismatic", "world", "pelvis_x_link", (0, 0, 0), "1 0 0"),
         _joint("pelvis_z", "prismatic", "pelvis_x_link", "pelvis_z_link", (0, 0, 0), "0 0 1"),
         _joint("pelvis_tilt", "revolute", "pelvis_z_link", "pelvis", (0, 0, 0), _AXIS["hip"]),
     ]
+    if trunk is not None:
+        t, (lx, lz) = trunk.torso, trunk.lumbar
+        parts += [
+            _link("torso", _inertial(t.mass, (t.com[0], 0.0, t.com[1]), t.inertia, t.inertia)),
+            _joint("lumbar", "revolute", "pelvis", "torso", (lx, 0, lz), _AXIS["hip"]),
+        ]
     foot_dir = np.array([geo.toe_x, geo.sole_z])
     foot_com = foot.com * foot_dir / np.linalg.norm(foot_dir)  # on the ankle-toe line
     for side, sign in LEGS.items():

@@ -43,7 +43,7 @@ import pinocchio as pin
 from scipy.interpolate import CubicSpline
 
 from exo_dynamics import ground_reaction as gr
-from exo_dynamics.anthropometry import FootGeometry, Subject, make_subject
+from exo_dynamics.anthropometry import FootGeometry, PlanarBody, Subject, Trunk, make_subject
 from exo_dynamics.contact import Plate
 from exo_dynamics.inverse_dynamics import InverseDynamics, rnea_with_loads
 from exo_dynamics.model import COORDINATES, FEET, FOOT_FRAMES, Biped, build_biped
@@ -271,9 +271,11 @@ class PlanarMapping:
     foot_com: np.ndarray
 
 
-def planar_mapping(osim: OsimModel, lumbar: float = 0.0) -> PlanarMapping:
+def planar_mapping(osim: OsimModel, lumbar: float = 0.0, trunk: bool = False) -> PlanarMapping:
     """Build the project's :class:`Subject` from the OpenSim model, torso welded at ``lumbar``
-    (rad, lumbar_extension).
+    (rad, lumbar_extension). ``trunk``: pelvis and torso on a lumbar joint instead, the
+    project's ``lumbar`` coordinate being lumbar_extension - ``lumbar`` (at zero the two
+    bodies are the welded HAT exactly).
     """
     b = osim.bodies
     hip = osim.hip_in_pelvis[:2]  # the hip midpoint has the hips' X and Y, and Z = 0
@@ -317,6 +319,17 @@ def planar_mapping(osim: OsimModel, lumbar: float = 0.0) -> PlanarMapping:
     subject = replace(subject, foot=FootGeometry(heel_x=float(calcn[0]), toe_x=toe_x,
                                                  sole_z=sole_z),
                       hip_separation=float(2 * abs(osim.hip_in_pelvis[2])))
+    if trunk:
+        to_project = _rot2(-tilt_offset)  # OpenSim pelvis frame -> the project's
+        torso_c = to_project @ _rot2(lumbar) @ b["torso"].com[:2]
+        pelvis_c = to_project @ (b["pelvis"].com[:2] - hip)
+        subject = replace(subject, trunk=Trunk(
+            PlanarBody(b["pelvis"].mass, (float(pelvis_c[0]), float(pelvis_c[1])),
+                       float(b["pelvis"].inertia[2])),
+            PlanarBody(b["torso"].mass, (float(torso_c[0]), float(torso_c[1])),
+                       float(b["torso"].inertia[2])),
+            tuple(float(x) for x in to_project @ (osim.back_in_pelvis[:2] - hip)),
+        ))
     return PlanarMapping(subject, osim, lumbar, tilt_offset, thigh_offset, hat_c, foot_c)
 
 
@@ -324,7 +337,9 @@ def planar_mapping(osim: OsimModel, lumbar: float = 0.0) -> PlanarMapping:
 
 
 def ik_coordinates(ik: Table, mapping: PlanarMapping) -> np.ndarray:
-    """OpenSim IK coordinates -> the project's (T, 9) in :data:`COORDINATES` order (m, rad)."""
+    """OpenSim IK coordinates -> the project's (T, 9) in :data:`COORDINATES` order (m, rad);
+    (T, 10) with the ``lumbar`` coordinate last when the mapping has a trunk.
+    """
     deg = np.pi / 180.0 if ik.in_degrees else 1.0
     tilt = ik["pelvis_tilt"] * deg
     hip = mapping.osim.hip_in_pelvis[:2]
@@ -340,7 +355,11 @@ def ik_coordinates(ik: Table, mapping: PlanarMapping) -> np.ndarray:
                             + mapping.thigh_offset)
         q[f"knee_{side}"] = -ik[f"knee_angle_{side}"] * deg + mapping.thigh_offset
         q[f"ankle_{side}"] = ik[f"ankle_angle_{side}"] * deg
-    return np.column_stack([q[name] for name in COORDINATES])
+    names = list(COORDINATES)
+    if mapping.subject.trunk is not None:
+        q["lumbar"] = ik["lumbar_extension"] * deg - mapping.lumbar
+        names.append("lumbar")
+    return np.column_stack([q[name] for name in names])
 
 
 def virtual_plates(threshold: float = 1e-6) -> dict[str, Plate]:
@@ -394,13 +413,14 @@ class TrialResult:
 
 def _trial_inputs(
     folder: Path, cutoff_hz: float, lumbar: float | None, order: int, thigh_offset: bool = True,
+    trunk: bool = False,
 ) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray], list, PlanarMapping]:
     ik = read_table(folder / "subject01_walk_IK.mot")
     osim = read_osim(folder / "subject01.osim")
     deg = np.pi / 180.0 if ik.in_degrees else 1.0
     if lumbar is None:
         lumbar = float(np.mean(ik["lumbar_extension"]) * deg)
-    mapping = planar_mapping(osim, lumbar)
+    mapping = planar_mapping(osim, lumbar, trunk)
     if not thigh_offset:
         mapping = replace(mapping, thigh_offset=0.0)
     t = ik.time
@@ -707,11 +727,17 @@ class EstimatedGrfComparison:
         """N."""
         return self.body_mass * GRAVITY
 
+    def hip_knee(self, phase: str = "all") -> float:
+        """RMS over hips and knees of the RMSE against OpenSim, N m/kg."""
+        joints = ("hip_r", "knee_r", "hip_l", "knee_l")
+        return float(np.sqrt(np.mean([self.moment[j, phase] ** 2 for j in joints]))
+                     / self.body_mass)
+
 
 def compare_subject01_estimated_grf(
     contact: str = "plates", rule: str = "ren", total: str = "estimated",
     folder: str | Path | None = None, window: tuple[float, float] = WINDOW,
-    cutoff_hz: float = 6.0, order: int = 6,
+    cutoff_hz: float = 6.0, order: int = 6, trunk: bool = False,
 ) -> EstimatedGrfComparison:
     """Ground reaction from the kinematics alone (:func:`exo_dynamics.ground_reaction.estimate`)
     on subject01 with the plate-based comparison's kinematics, against the measured GRF,
@@ -723,12 +749,15 @@ def compare_subject01_estimated_grf(
     or the diagnostics ``"measured"`` (the plates' total: split error only) and ``"lumbar"``
     (base rows plus the torso's lumbar motion, :func:`_lumbar_wrench`). Frames: ``window``,
     less those where the plates' total vertical force misses that of the base rows by over a
-    quarter of body weight (a foot loaded off the plates).
+    quarter of body weight (a foot loaded off the plates). ``trunk``: the model with a lumbar
+    joint, driven by the IK's ``lumbar_extension`` (filtered as the other coordinates).
     """
     if contact not in CONTACT_SOURCES or total not in TOTALS:
         raise ValueError(f"contact in {CONTACT_SOURCES}, total in {TOTALS}")
+    if trunk and total == "lumbar":
+        raise ValueError("total='lumbar' adds the torso's motion to a welded trunk: not with trunk")
     folder = Path(folder) if folder is not None else data_dir()
-    t, states, wrenches, mapping = _trial_inputs(folder, cutoff_hz, None, order)
+    t, states, wrenches, mapping = _trial_inputs(folder, cutoff_hz, None, order, trunk=trunk)
     biped = build_biped(mapping.subject)
     grf = read_grf(folder / "subject01_walk_grf.mot")
     if contact == "plates":

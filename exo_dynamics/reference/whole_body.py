@@ -18,6 +18,12 @@ thigh-shank-foot chain from ``P``.
   ``M_R = I alpha + sum [M_h + cross2(P - c, F_h)] - M_e - cross2(p_e - c, F_e)
   - cross2(P - c, R)`` with ``F_e`` at ``p_e`` (couple ``M_e``) an external load on the pelvis
   (a seat).
+* Optional trunk (:class:`~exo_dynamics.anthropometry.Trunk`): the HAT above is then the
+  pelvis alone, and a torso hangs on it at the lumbar joint ``L = P + R(tilt) l`` at angle
+  ``tilt + lumbar`` (``q`` has a tenth entry, ``lumbar``). The torso's own Newton-Euler gives
+  the force ``F_L = m_t (a_t - g_vec)`` and the lumbar torque
+  ``tau_L = I_t alpha_t + cross2(c_t - L, F_L)`` the pelvis applies to it; the pelvis receives
+  their opposite, entered in its equations like a hip's.
 """
 
 from __future__ import annotations
@@ -29,7 +35,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from exo_dynamics.anthropometry import Subject
-from exo_dynamics.reference.chain import Body, G, Vec, cross2, leg_bodies, n, u
+from exo_dynamics.reference.chain import Body, G, Vec, body_from_vec, cross2, leg_bodies, n, u
 from exo_dynamics.reference.newton_euler import bottom_up, leg_kinematics
 
 LEG_COORDINATES = {"foot_r": [0, 1, 2, 3, 4, 5], "foot_l": [0, 1, 2, 6, 7, 8]}
@@ -47,14 +53,25 @@ class PlanarLoad:
 
 @dataclass(frozen=True)
 class WholeBody:
-    """Segment parameters of the floating biped (HAT, and each leg's thigh, shank, foot)."""
+    """Segment parameters of the floating biped (HAT, and each leg's thigh, shank, foot).
+
+    With ``torso`` (and ``lumbar``, the joint's (x, z) in the pelvis frame) ``hat`` is the
+    pelvis alone.
+    """
 
     hat: Body
     leg: dict[str, Body]
+    torso: Body | None = None
+    lumbar: Vec | None = None
 
     @classmethod
     def from_subject(cls, subject: Subject) -> WholeBody:
         """The bodies exactly as :mod:`exo_dynamics.urdf` places them."""
+        tr = subject.trunk
+        if tr is not None:
+            p, t = tr.pelvis, tr.torso
+            return cls(body_from_vec(p.mass, p.com, p.inertia), leg_bodies(subject),
+                       body_from_vec(t.mass, t.com, t.inertia), np.asarray(tr.lumbar, float))
         h = subject.segments["hat"]
         return cls(Body(h.mass, h.com, h.inertia, 0.0, np.pi), leg_bodies(subject))
 
@@ -68,6 +85,27 @@ def _hat_state(body: Body, q: Vec, v: Vec, a: Vec) -> tuple[Vec, Vec, float]:
     return com, acc, float(dw)
 
 
+def _point(d: float, angle: float, w: float, dw: float) -> tuple[Vec, Vec]:
+    """Offset ``d u(angle)`` on a frame turning at ``w``, ``dw``: position and acceleration."""
+    return d * u(angle), d * (n(angle) * dw - u(angle) * w**2)
+
+
+def _torso_state(wb: WholeBody, q: Vec, v: Vec, a: Vec) -> tuple[Vec, Vec, Vec, float]:
+    """Lumbar joint position, torso COM position and acceleration, angular acceleration."""
+    if wb.torso is None or wb.lumbar is None:
+        raise ValueError("the body has no torso")
+    if q.size != 10:
+        raise ValueError("a model with a torso takes 10 coordinates (COORDINATES + lumbar)")
+    b, w, dw = q[2], v[2], a[2]
+    d_l = float(np.hypot(*wb.lumbar))
+    ang_l = float(np.arctan2(wb.lumbar[0], -wb.lumbar[1]))
+    pl, al = _point(d_l, b + ang_l, w, dw)
+    phi, wt, dwt = b + q[9], w + v[9], dw + a[9]
+    pc, ac = _point(wb.torso.com, phi + wb.torso.com_angle, wt, dwt)
+    lumbar = q[:2] + pl
+    return lumbar, lumbar + pc, a[:2] + al + ac, float(dwt)
+
+
 def balancing_wrench(wb: WholeBody, q: ArrayLike, v: ArrayLike, a: ArrayLike,
                      external: PlanarLoad | None = None, g: float = G) -> Vec:
     """Ground (Fx, Fz, M about -y at the world origin) that, with ``external`` on the
@@ -78,6 +116,11 @@ def balancing_wrench(wb: WholeBody, q: ArrayLike, v: ArrayLike, a: ArrayLike,
     com, acc, alpha = _hat_state(wb.hat, q, v, a)
     f = wb.hat.mass * (acc - gvec)
     force, moment = f.copy(), cross2(com, f) + wb.hat.inertia * alpha
+    if wb.torso is not None:
+        _, ct, at, alt = _torso_state(wb, q, v, a)
+        f = wb.torso.mass * (at - gvec)
+        force += f
+        moment += cross2(ct, f) + wb.torso.inertia * alt
     for sel in LEG_COORDINATES.values():
         states = leg_kinematics(wb.leg, q[sel], v[sel], a[sel])
         for seg, st in states.items():
@@ -95,11 +138,12 @@ def generalized_forces(wb: WholeBody, q: ArrayLike, v: ArrayLike, a: ArrayLike,
                        feet: Mapping[str, PlanarLoad], pelvis: PlanarLoad | None = None,
                        g: float = G) -> Vec:
     """Generalized forces in ``COORDINATES`` order (pelvis residuals first, then joint
-    torques with DESIGN.md signs) for loads ``feet`` (foot name -> load) and ``pelvis``.
+    torques with DESIGN.md signs; then the lumbar torque with a torso) for loads ``feet``
+    (foot name -> load) and ``pelvis``.
     """
     q, v, a = (np.asarray(x, dtype=float) for x in (q, v, a))
     gvec = np.array([0.0, -g])
-    tau = np.zeros(9)
+    tau = np.zeros(9 if wb.torso is None else 10)
     hip_force, hip_moment = np.zeros(2), 0.0
     P = q[:2]
     com, acc, alpha = _hat_state(wb.hat, q, v, a)
@@ -113,6 +157,12 @@ def generalized_forces(wb: WholeBody, q: ArrayLike, v: ArrayLike, a: ArrayLike,
         tau[sel[3:]] = res.torques
         hip_force += res.forces["hip"]
         hip_moment += res.hip + cross2(P - com, res.forces["hip"])
+    if wb.torso is not None:
+        lum, ct, at, alt = _torso_state(wb, q, v, a)
+        f_l = wb.torso.mass * (at - gvec)
+        tau[9] = wb.torso.inertia * alt + cross2(ct - lum, f_l)
+        hip_force += f_l
+        hip_moment += tau[9] + cross2(lum - com, f_l)
     R = wb.hat.mass * (acc - gvec) + hip_force
     M = wb.hat.inertia * alpha + hip_moment
     if pelvis is not None:

@@ -259,3 +259,56 @@ def test_default_split_beats_ren_on_real_data(contact: str) -> None:
         for foot in ("foot_r", "foot_l"):
             assert vpp.grf[foot, "Fz", "double"] < 50.0
             assert vpp.grf[foot, "Fx", "double"] < 40.0
+
+
+# The optional lumbar joint (exo_dynamics.anthropometry.with_trunk; planar_mapping(trunk=True)):
+# pelvis and torso of the .osim on a lumbar joint driven by the IK's lumbar_extension.
+# * Locked at zero it is the welded HAT (at the trial's mean lumbar angle) exactly: ground
+#   wrench of the base rows to round-off on every IK frame (measured 2e-13).
+# * Moving, its ground wrench is the welded one plus the torso's lumbar motion of the
+#   hand-written diagnostic (_lumbar_wrench, an independent formulation): forces to round-off
+#   (measured 2e-10 N), moment within 0.05 N m (measured 0.010 N m of up to 180 N m: that
+#   diagnostic filters OpenSim's pelvis origin, the model the hip-centre midpoint).
+# * Without plates, hips and knees against OpenSim (RMS over the four joints, N m/kg; vpp):
+#   welded 0.318 (plate contact) / 0.313 (kinematic contact), with the lumbar joint 0.170 /
+#   0.169: the 0.17 the diagnostic promised. Bound 0.19: the measured value plus 10 %, well
+#   below the welded 0.31; single support per joint under LUMBAR_SS as the diagnostic.
+
+
+def _base_wrenches(trunk: bool, lumbar_locked: bool = False) -> np.ndarray:
+    from exo_dynamics.ground_reaction import frame_wrench
+    from exo_dynamics.model import build_biped
+    from exo_pipeline.opensim import _trial_inputs
+
+    t, states, _, mapping = _trial_inputs(DATA, 6.0, None, 6, trunk=trunk)
+    biped = build_biped(mapping.subject)
+    n = 9 if lumbar_locked else states[0].shape[1]
+    return np.array([frame_wrench(biped, *(s[k][:n] for s in states))[1] for k in range(len(t))])
+
+
+def test_trunk_locked_is_the_welded_hat() -> None:
+    np.testing.assert_allclose(_base_wrenches(True, lumbar_locked=True), _base_wrenches(False),
+                               rtol=0, atol=1e-9)
+
+
+def test_trunk_wrench_is_welded_plus_torso_motion() -> None:
+    from exo_pipeline.opensim import _lumbar_wrench
+
+    mapping = planar_mapping(read_osim(DATA / "subject01.osim"),
+                             float(np.mean(read_table(DATA / "subject01_walk_IK.mot")
+                                           ["lumbar_extension"]) * np.pi / 180))
+    want = _base_wrenches(False) + _lumbar_wrench(DATA, mapping, 6.0, 6)
+    got = _base_wrenches(True)
+    np.testing.assert_allclose(got[:, :2], want[:, :2], rtol=0, atol=1e-6)
+    np.testing.assert_allclose(got[:, 2], want[:, 2], rtol=0, atol=0.05)
+
+
+@pytest.mark.parametrize("contact", ["plates", "kinematics"])
+def test_lumbar_joint_brings_no_plate_torques_to_opensim(contact: str) -> None:
+    welded = estimated(contact, "vpp")
+    trunk = compare_subject01_estimated_grf(contact, "vpp", folder=DATA, trunk=True)
+    print(f"\n{contact}: hip/knee {welded.hip_knee():.3f} welded -> {trunk.hip_knee():.3f} "
+          "N m/kg with the lumbar joint")
+    assert trunk.hip_knee() < 0.19 < 0.3 < welded.hip_knee()
+    for joint in ("hip_r", "knee_r", "ankle_r", "hip_l", "knee_l", "ankle_l"):
+        assert trunk.moment[joint, "single"] < LUMBAR_SS, joint
