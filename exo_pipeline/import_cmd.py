@@ -19,7 +19,7 @@ from exo_pipeline import opensense
 from exo_pipeline.bagio import read_bag
 from exo_pipeline.config import ConfigError, load_config, read_yaml_mapping
 from exo_sensors.calibration import Calibration, CalibrationError, SensorSeries, calibrate
-from exo_sensors.imu_model import SEGMENT_JOINT, Mount, default_mounts
+from exo_sensors.imu_model import MOUNT_JOINT, Mount, default_mounts
 
 IMU = "sensor_msgs/msg/Imu"
 REAL_IMU_TIMING = {"heel_strike_delay": 0.028, "toe_off_lead": 0.034}
@@ -32,8 +32,11 @@ torque errors on subjects 01-03 fall within 1 std (docs/wearable_real_data.md)."
 
 
 def mounts_from_calibration(biped: Any, cal: Calibration) -> dict[str, Mount]:
-    """Calibrated rotations at the default strap-on positions of the model's segments."""
-    segs = [s for s in cal.rotations if s in SEGMENT_JOINT]
+    """Calibrated rotations at the default strap-on positions of the model's segments (a
+    torso sensor only when the model has a lumbar joint).
+    """
+    segs = [s for s in cal.rotations
+            if s in MOUNT_JOINT and biped.model.existJointName(MOUNT_JOINT[s])]
     pos = default_mounts(biped, segs)
     return {s: Mount(s, cal.rotations[s], pos[s].position) for s in segs}
 

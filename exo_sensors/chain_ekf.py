@@ -1,6 +1,7 @@
 """Model-based extended Kalman filter over the sagittal chain, fed by IMUs.
 
-State: q, qd, qdd of all nine ``COORDINATES`` (27 values), each a constant-acceleration
+State: q, qd, qdd of all nine ``COORDINATES`` (27 values; ten with a lumbar joint, whose
+torso sensor then drives it), each a constant-acceleration
 model driven by white jerk (as :class:`exo_sensors.joint_filter.KalmanBank`). Measurement:
 every sensor's gyro rate and specific force predicted by :class:`ImuModel` from the whole
 chain (frame velocity and classical acceleration at the sensor, gravity included), with
@@ -31,9 +32,9 @@ import pinocchio as pin
 from filterpy.common import Q_continuous_white_noise
 from filterpy.kalman import ExtendedKalmanFilter
 
-from exo_dynamics.model import COORDINATES, Biped
+from exo_dynamics.model import Biped
 from exo_sensors.imu_model import (
-    SEGMENT_JOINT,
+    MOUNT_JOINT,
     ImuModel,
     ImuReading,
     Mount,
@@ -44,7 +45,6 @@ from exo_sensors.imu_model import (
 )
 from exo_sensors.joint_filter import Estimate
 
-N = len(COORDINATES)
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
@@ -183,7 +183,8 @@ class ChainEKF:
         self.mounts = dict(mounts)
         self.settings = settings
         self.imu = ImuModel(biped, mounts)
-        self._order = biped.order
+        self._order = biped.full_order
+        self._n = N = len(biped.coordinates)
         self._nb = len(mounts) if settings.use_gyro else 0
         self._nx = 3 * N + self._nb
         # Sensor-axes direction of the segment's y axis: the gyro axis of sagittal rate.
@@ -195,7 +196,8 @@ class ChainEKF:
         self._scale = scale
         self._cache: dict[float, tuple[np.ndarray, np.ndarray]] = {}
         self._feet = [biped.frame[f"{p}_{s}"] for p in ("heel", "toe") for s in ("r", "l")]
-        self._unseen = [COORDINATES.index(j) for s, j in SEGMENT_JOINT.items() if s not in mounts]
+        self._unseen = [biped.coordinates.index(j) for s, j in MOUNT_JOINT.items()
+                        if s not in mounts and j in biped.coordinates]
         self._h: np.ndarray = np.empty(0)
         self._hj: np.ndarray = np.empty((0, self._nx))
         self.keep_history = False  # set before the first step to allow :meth:`smooth`
@@ -206,6 +208,7 @@ class ChainEKF:
         self.reset_times: list[tuple[float, str]] = []  # (t, sensor) of each re-initialisation
 
     def _model(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        N = self._n
         key = round(dt, 9)
         if key not in self._cache:
             if len(self._cache) > 64:
@@ -226,6 +229,7 @@ class ChainEKF:
         return self._cache[key]
 
     def _initialize(self, t: float, readings: Mapping[str, ImuReading]) -> None:
+        N = self._n
         angles, rates = {}, {}
         for seg, r in readings.items():
             m = self.mounts[seg]
@@ -236,9 +240,10 @@ class ChainEKF:
                 angles[seg] = sagittal_inclination(m, r.accel)
             if r.gyro is not None and self.settings.use_gyro:
                 rates[seg] = sagittal_rate(m, r.gyro)
-        q = coordinates_from_segments(angles)
+        lumbar = self.biped.has_lumbar
+        q = coordinates_from_segments(angles, lumbar)
         q[1] = ground_height(self.biped, q)
-        qd = coordinates_from_segments(rates)
+        qd = coordinates_from_segments(rates, lumbar)
         ekf = self._ekf
         ekf.x = np.concatenate([q, qd, np.zeros(N), np.zeros(self._nb)])
         var_q = np.full(N, 0.1**2)
@@ -253,6 +258,7 @@ class ChainEKF:
         self, x: np.ndarray, readings: Mapping[str, ImuReading]
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(z, h(x), H, R diagonal) for the readings at state ``x``."""
+        N = self._n
         s = self.settings
         b = self.biped
         nx = self._nx
@@ -324,7 +330,7 @@ class ChainEKF:
     @property
     def gyro_bias(self) -> np.ndarray:
         """Current sagittal-axis gyro bias estimate per sensor (rad/s)."""
-        return self._ekf.x[3 * N :].copy()
+        return self._ekf.x[3 * self._n :].copy()
 
     def step(self, t: float, readings: Mapping[str, ImuReading]) -> Estimate:
         """Advance to ``t`` (s, increasing) and fuse the readings of the sensors present."""
@@ -345,8 +351,9 @@ class ChainEKF:
         z, h, jac, r = self._measure(ekf.x, readings)
         self._h, self._hj = h, jac
         ekf.update(z, lambda _x: self._hj, lambda _x: self._h, R=np.diag(r))
-        ang = ekf.x[2:N]  # a pose a full turn away is the same pose: angles in [-pi, pi)
-        ekf.x[2:N] = (ang + np.pi) % (2 * np.pi) - np.pi
+        n = self._n
+        ang = ekf.x[2:n]  # a pose a full turn away is the same pose: angles in [-pi, pi)
+        ekf.x[2:n] = (ang + np.pi) % (2 * np.pi) - np.pi
         if self._check(t) and self.settings.reinit:
             self._initialize(t, readings)  # from the current readings; no update with them
         if self.keep_history:
@@ -395,8 +402,8 @@ class ChainEKF:
             out.append(self._estimate(t, x_s, p_s))
         return out[::-1]
 
-    @staticmethod
-    def _estimate(t: float, x: np.ndarray, p: np.ndarray) -> Estimate:
+    def _estimate(self, t: float, x: np.ndarray, p: np.ndarray) -> Estimate:
+        N = self._n
         var = np.diag(p)
         return Estimate(
             t,

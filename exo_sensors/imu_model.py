@@ -29,6 +29,10 @@ SEGMENT_JOINT = {
     "foot_l": "ankle_l",
 }
 """Segment -> the joint that moves it (its link is that joint's child)."""
+TRUNK_SEGMENT_JOINT = {"torso": "lumbar"}
+"""Segments only on a model with a lumbar joint (:func:`exo_dynamics.anthropometry.with_trunk`)."""
+MOUNT_JOINT = {**SEGMENT_JOINT, **TRUNK_SEGMENT_JOINT}
+"""Every segment a sensor can be mounted on -> the joint that moves it."""
 
 _LOCAL = pin.ReferenceFrame.LOCAL
 
@@ -55,8 +59,8 @@ class Mount:
     @classmethod
     def from_config(cls, segment: str, cfg: Mapping[str, object]) -> Mount:
         """From ``{position: [x, y, z], rpy: [r, p, y]}`` (m, rad; both default to zero)."""
-        if segment not in SEGMENT_JOINT:
-            raise ImuModelError(f"unknown IMU segment {segment!r}; known {sorted(SEGMENT_JOINT)}")
+        if segment not in MOUNT_JOINT:
+            raise ImuModelError(f"unknown IMU segment {segment!r}; known {sorted(MOUNT_JOINT)}")
         extra = set(cfg) - {"position", "rpy"}
         if extra:
             raise ImuModelError(f"sensors.imu.{segment}: unknown keys {sorted(extra)}")
@@ -80,10 +84,13 @@ def default_mounts(biped: Biped, segments: Sequence[str]) -> dict[str, Mount]:
     model = biped.model
     out = {}
     for seg in segments:
-        if seg not in SEGMENT_JOINT:
+        if seg not in MOUNT_JOINT:
             raise ImuModelError(f"unknown IMU segment {seg!r}")
         if seg == "pelvis":
             out[seg] = Mount(seg, np.eye(3), np.array([-0.10, 0.0, 0.05]))
+            continue
+        if seg == "torso":  # on the upper back, about T8, axes as the torso
+            out[seg] = Mount(seg, np.eye(3), np.array([-0.12, 0.0, 0.25]))
             continue
         side = seg[-1]
         lat = -1.0 if side == "r" else 1.0  # y of the lateral side
@@ -131,9 +138,12 @@ class ImuModel:
         self.segments = tuple(mounts)
         self.frames: list[int] = []
         for seg, m in mounts.items():
-            if seg not in SEGMENT_JOINT:
+            if seg not in MOUNT_JOINT:
                 raise ImuModelError(f"unknown IMU segment {seg!r}")
-            jid = self.model.getJointId(SEGMENT_JOINT[seg])
+            if not self.model.existJointName(MOUNT_JOINT[seg]):
+                raise ImuModelError(f"a {seg} sensor needs a model with a {MOUNT_JOINT[seg]} "
+                                    "joint (subject.lumbar: true)")
+            jid = self.model.getJointId(MOUNT_JOINT[seg])
             placement = pin.SE3(np.asarray(m.rotation, float), np.asarray(m.position, float))
             frame = pin.Frame(f"imu_{seg}", jid, placement, pin.FrameType.OP_FRAME)
             self.frames.append(self.model.addFrame(frame, False))
@@ -214,12 +224,15 @@ def sagittal_rate(mount: Mount, gyro: np.ndarray) -> float:
     return float(-(mount.rotation @ gyro)[1])
 
 
-def coordinates_from_segments(angles: Mapping[str, float]) -> np.ndarray:
+def coordinates_from_segments(angles: Mapping[str, float], lumbar: bool = False) -> np.ndarray:
     """Angular ``COORDINATES`` from absolute segment angles (missing segments count as
     zero): thigh = tilt + hip, shank = thigh - knee, foot = shank + ankle; translations 0.
+    ``lumbar``: a tenth entry, torso = tilt + lumbar (zero without a torso angle).
     """
-    a = {s: float(angles.get(s, 0.0)) for s in SEGMENT_JOINT}
-    q = np.zeros(9)
+    a = {s: float(angles.get(s, 0.0)) for s in MOUNT_JOINT}
+    q = np.zeros(10 if lumbar else 9)
+    if lumbar and "torso" in angles:
+        q[9] = a["torso"] - a["pelvis"]
     q[2] = a["pelvis"]
     for k, side in ((3, "r"), (6, "l")):
         q[k] = a[f"thigh_{side}"] - a["pelvis"]

@@ -32,7 +32,7 @@ import pinocchio as pin
 
 from exo_dynamics.gait_reference import GaitPattern
 from exo_dynamics.model import Biped
-from exo_sensors.imu_model import GRAVITY, SEGMENT_JOINT, Mount
+from exo_sensors.imu_model import GRAVITY, MOUNT_JOINT, Mount
 
 MIN_RATE, MAX_RATE = 100.0, 1000.0
 STEP = 2.5e-4  # s, the finite-difference step h
@@ -222,7 +222,7 @@ def sensor_poses(biped: Biped, kin: Kinematics, mounts: Mapping[str, Mount], t: 
     model, data = biped.model, biped.data
     qs = kin.coordinates(t)
     segs = list(mounts)
-    jids = [model.getJointId(SEGMENT_JOINT[s]) for s in segs]
+    jids = [model.getJointId(MOUNT_JOINT[s]) for s in segs]
     local = []
     for i, seg in enumerate(segs):
         m = mounts[seg]
