@@ -72,6 +72,8 @@ def add_import_parsers(sub: Any) -> None:
                    help="keep samples in [START, END) s of file time")
     o.add_argument("--align-belts", action="store_true",
                    help="bring a right belt found out of step with the left one back in step")
+    o.add_argument("--lumbar", action="store_true",
+                   help="model the trunk with a lumbar joint driven by the torso IMU")
     o.add_argument("--out", required=True, help="output bag (mcap); config at OUT.yaml")
     o.set_defaults(func=cli_args.lazy("exo_pipeline.import_cmd:cmd_import_opensense"))
     c = sub.add_parser("calibrate", help="IMU mountings from a standing start and walking")

@@ -13,7 +13,7 @@ from typing import Any
 
 import yaml
 
-from exo_dynamics.anthropometry import AnthropometryError, Subject, make_subject
+from exo_dynamics.anthropometry import AnthropometryError, Subject, make_subject, with_trunk
 from exo_dynamics.contact import Plate, PlateConfigError
 from exo_dynamics.model import Biped, ModelError, build_biped, load_biped
 from exo_sensors.joint_filter import FilterConfigError, FilterSettings
@@ -142,7 +142,7 @@ def parse_config(raw: Mapping[str, Any] | None, source: str = "<dict>") -> Pipel
         )
     try:
         subj = _section(raw, "subject")
-        extra = set(subj) - {"mass", "height", "table", "segments", "urdf"}
+        extra = set(subj) - {"mass", "height", "table", "segments", "urdf", "lumbar"}
         if extra:
             raise ConfigError(f"subject: unknown keys {sorted(extra)}")
         if "mass" not in subj or "height" not in subj:
@@ -153,6 +153,8 @@ def parse_config(raw: Mapping[str, Any] | None, source: str = "<dict>") -> Pipel
             str(subj.get("table", "winter")),
             subj.get("segments") or None,
         )
+        if subj.get("lumbar"):
+            subject = with_trunk(subject)
         plates = {
             str(name): Plate.from_config(str(name), cfg or {})
             for name, cfg in _section(raw, "forceplates").items()

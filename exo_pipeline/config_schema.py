@@ -60,6 +60,9 @@ class Subject(_Section):
     segments: dict[Literal["hat", "thigh", "shank", "foot"], SegmentOverride] | None = None
     urdf: Annotated[str | None, Field(
         description="URDF of the subject's model (replaces the anthropometric model)")] = None
+    lumbar: Annotated[bool | None, Field(
+        description="split the HAT into pelvis and torso on a lumbar joint (a torso IMU "
+                    "drives it)")] = None
 
 
 class Forceplate(_Section):
@@ -151,7 +154,8 @@ class Complementary(_Section):
     leak: Positive | None = None
 
 
-Segment = Literal["pelvis", "thigh_r", "shank_r", "foot_r", "thigh_l", "shank_l", "foot_l"]
+Segment = Literal["pelvis", "thigh_r", "shank_r", "foot_r", "thigh_l", "shank_l", "foot_l",
+                  "torso"]
 
 
 class Sensors(_Section):

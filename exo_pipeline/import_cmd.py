@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from exo_dynamics.anthropometry import make_subject
+from exo_dynamics.anthropometry import make_subject, with_trunk
 from exo_dynamics.model import build_biped
 from exo_msgs_py import topics
 from exo_pipeline import opensense
@@ -102,15 +102,17 @@ def _mount_yaml(mounts: Mapping[str, Mount]) -> dict[str, Any]:
 
 
 def starter_config(mass: float, height: float, mounts: Mapping[str, Mount],
-                   belts: list[str]) -> dict[str, Any]:
-    """A config for an imported IMU bag: IMU kinematics, belts as plates (one foot each)."""
+                   belts: list[str], lumbar: bool = False) -> dict[str, Any]:
+    """A config for an imported IMU bag: IMU kinematics, belts as plates (one foot each);
+    ``lumbar``: the trunk on a lumbar joint (the torso sensor drives it).
+    """
     plates = {
         b: {"position": [0.0, 0.0, 0.0], "foot": "foot_r" if b.endswith("_r") else "foot_l",
             "threshold": 20.0}
         for b in belts
     }
     return {
-        "subject": {"mass": mass, "height": height},
+        "subject": {"mass": mass, "height": height, **({"lumbar": True} if lumbar else {})},
         "forceplates": plates,
         "kinematics": {"source": "imu"},
         "sensors": {"estimator": "ekf", "imu": _mount_yaml(mounts)},
@@ -162,8 +164,11 @@ def cmd_import_opensense(args: argparse.Namespace) -> int:
     facts = opensense.write_bag(args.out, accel, gyro, ori, belts, bt, window)  # type: ignore[arg-type]
     cal = calibrate(*series_from_tables(accel, gyro, ori, window))  # type: ignore[arg-type]
     cal.notes[:0] = notes
-    biped = build_biped(make_subject(args.mass, args.height))
-    cfg = starter_config(args.mass, args.height, mounts_from_calibration(biped, cal), facts.belts)
+    lumbar = bool(getattr(args, "lumbar", False))
+    subject = make_subject(args.mass, args.height)
+    biped = build_biped(with_trunk(subject) if lumbar else subject)
+    cfg = starter_config(args.mass, args.height, mounts_from_calibration(biped, cal), facts.belts,
+                         lumbar)
     cfg_path = Path(str(args.out).rstrip("/") + ".yaml")
     _write_config(cfg_path, cfg, cal, f"exo import opensense ({Path(args.accel).name})")
     print(f"wrote {args.out}: {facts.samples} samples of {len(facts.segments)} sensors "

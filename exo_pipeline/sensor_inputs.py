@@ -26,7 +26,13 @@ from exo_pipeline.steps import InputStats, StampGuard
 from exo_sensors.accel_only import AccelOnlyEKF
 from exo_sensors.chain_ekf import ChainEKF, ChainFilterError, ChainSettings
 from exo_sensors.complementary import ComplementaryFilter, ComplementarySettings
-from exo_sensors.imu_model import ImuModelError, ImuReading, Mount, default_mounts
+from exo_sensors.imu_model import (
+    TRUNK_SEGMENT_JOINT,
+    ImuModelError,
+    ImuReading,
+    Mount,
+    default_mounts,
+)
 from exo_sensors.joint_filter import Estimate
 from exo_sensors.markers import (
     MarkerError,
@@ -127,7 +133,8 @@ class ImuCollector:
         st = self.stats
         st.received[topic] += 1
         seg = topics.segment_of_imu_topic(topic)
-        if seg not in topics.IMU_SEGMENTS:
+        trunk = seg in TRUNK_SEGMENT_JOINT and self.segments is not None and seg in self.segments
+        if seg not in topics.IMU_SEGMENTS and not trunk:
             st.reject(topic, "unknown segment")
             return
         if self.segments is not None and seg not in self.segments:
