@@ -28,7 +28,7 @@ SUBJECTS = {"01": (66.7, 1.81), "08": (54.7, 1.71)}
 LEGS = ("hip_r", "knee_r", "ankle_r", "hip_l", "knee_l", "ankle_l")
 
 
-def _import(tmp: Path, sub: str) -> Path:
+def _import(tmp: Path, sub: str, *extra: str) -> Path:
     mass, height = SUBJECTS[sub]
     base = DATA / f"Sub{sub}" / f"OpenSim_Sub{sub}_CSBaseline"
     out = tmp / f"sub{sub}"
@@ -36,7 +36,7 @@ def _import(tmp: Path, sub: str) -> Path:
     cmd = [str(exo), "import", "opensense", "--accel", f"{base}_Accel.trc", "--gyro",
            f"{base}_Gyro.trc", "--orientations", f"{base}_Orientations.sto", "--grf",
            f"{base}_GRF.mot", "--mass", str(mass), "--height", str(height), "--out", str(out),
-           "--align-belts"]
+           "--align-belts", *extra]
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=300, check=False)
     assert done.returncode == 0, done.stderr
     assert "foot_l: accelerometer reads 12." in done.stdout  # the dataset's known fault, noted
@@ -62,6 +62,51 @@ def reports(bags: dict[str, Path]) -> dict[str, tuple[cw.TrialReport, cw.TrialRe
         out[sub] = (cw.evaluate(bag, cfg), cw.evaluate(bag, old))
         print(cw.table_row(out[sub][0]), cw.table_row(out[sub][1]), sep="\n")
     return out
+
+
+@pytest.fixture(scope="module")
+def lumbar_reports(tmp_path_factory: pytest.TempPathFactory,
+                   reports: dict) -> dict[str, tuple[cw.TrialReport, cw.TrialReport, Path]]:
+    """(with the lumbar joint, welded, the lumbar bag) per subject; ``--lumbar`` imports."""
+    tmp = tmp_path_factory.mktemp("capacitive_lumbar")
+    out = {}
+    for sub in SUBJECTS:
+        bag = _import(tmp, sub, "--lumbar")
+        rep = cw.evaluate(bag, load_config(str(bag) + ".yaml"))
+        print(cw.table_row(rep))
+        out[sub] = (rep, reports[sub][0], bag)
+    return out
+
+
+@pytest.mark.parametrize("sub", sorted(SUBJECTS))
+def test_torso_imu_drives_the_lumbar_joint(lumbar_reports: dict, sub: str) -> None:
+    """With ``--lumbar`` every torso sample is used and the lumbar angle stays anatomical."""
+    bag = lumbar_reports[sub][2]
+    cfg = load_config(str(bag) + ".yaml")
+    assert cfg.biped().has_lumbar
+    assert "torso" in cfg.sensors["imu"]
+    trial = load_trial(bag, cfg)
+    assert trial.stats.used["/imu/torso"] == 1200
+    assert not trial.stats.rejected.get("/imu/torso")
+    ests, _ = estimate_states(trial, cfg)
+    lumbar = np.rad2deg([e.q[9] for e in ests])
+    # Lumbar flexion-extension in walking stays within about +/-15 deg of standing
+    # (OpenSim's subject01: -13.5 to -1.9 deg); its stride oscillation is a few degrees.
+    assert np.abs(lumbar).max() < 20.0
+    assert 0.3 < np.std(lumbar[200:]) < 6.0
+
+
+@pytest.mark.parametrize("sub", sorted(SUBJECTS))
+def test_lumbar_joint_brings_torques_closer(lumbar_reports: dict, sub: str) -> None:
+    """The torso's motion is in the ground reaction: the hip/knee torques without plates
+    come closer to the plate-based ones (mean RMSE over the four joints) on the development
+    subject and the held-out one.
+    """
+    new, old = (r.figures for r in lumbar_reports[sub][:2])
+    mean_new = np.mean([new[f"tau_rmse_nmkg_{j}"] for j in cw.HIP_KNEE])
+    mean_old = np.mean([old[f"tau_rmse_nmkg_{j}"] for j in cw.HIP_KNEE])
+    print(f"\nsub{sub}: hip/knee torque RMSE {mean_old:.3f} welded -> {mean_new:.3f} N m/kg")
+    assert mean_new < mean_old
 
 
 @pytest.mark.parametrize("sub", sorted(SUBJECTS))
