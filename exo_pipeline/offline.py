@@ -274,6 +274,16 @@ def estimate_states(
     return ests, notes
 
 
+def published(ests: list[Estimate]) -> list[Estimate]:
+    """The :data:`COORDINATES` part of each estimate: a lumbar joint's state enters the
+    dynamics but is not published (the contract's joint states have nine coordinates).
+    """
+    n = len(COORDINATES)
+    fields = ("q", "qd", "qdd", "var_q", "var_qd", "var_qdd")
+    return [e if len(e.q) == n else Estimate(e.t, *(getattr(e, f)[:n] for f in fields))
+            for e in ests]
+
+
 def process_trial(trial: Trial, cfg: PipelineConfig, show_progress: bool = False) -> Result:
     """Estimate joint states and torques for every kinematic frame of a loaded trial."""
     start = time.perf_counter()
@@ -294,12 +304,13 @@ def process_trial(trial: Trial, cfg: PipelineConfig, show_progress: bool = False
             yield k
 
     ests, notes = estimate_states(trial, cfg, progress)
+    shown = published(ests)
     mass = cfg.subject.mass
     notes += [f"warning: {w}" for w in plausibility.plate_warnings(trial.plates, mass)]
     if ests:
-        q = np.array([e.q for e in ests])
+        q = np.array([e.q for e in shown])
         notes += [f"warning: {w}" for w in plausibility.angle_warnings(q)]
-        qd = np.array([e.qd for e in ests])
+        qd = np.array([e.qd for e in shown])
         notes += [f"warning: {w}" for w in plausibility.rate_warnings(qd)]
     biped = cfg.biped()
     step = TorqueStep(biped, InverseDynamics(biped, cfg.plates), trial.plates)
@@ -328,7 +339,7 @@ def process_trial(trial: Trial, cfg: PipelineConfig, show_progress: bool = False
     tau, wearable = wearable_torques.apply(cfg, biped, ests, tau, notes, has_plates)
     tau[gated] = np.nan  # extrapolated angles: no torque, counted in the notes
     return Result(
-        ests, tau, trial.stats, dict(step.missing_plate), time.perf_counter() - start, notes,
+        shown, tau, trial.stats, dict(step.missing_plate), time.perf_counter() - start, notes,
         loads, wearable=wearable, ignored_topics=dict(trial.ignored_topics),
     )
 

@@ -18,7 +18,7 @@ import pytest
 
 from exo_dynamics.model import COORDINATES
 from exo_pipeline.config import load_config
-from exo_pipeline.offline import estimate_states, load_trial
+from exo_pipeline.offline import estimate_states, load_trial, process_trial
 from exo_sensors.imu_model import ImuReading, Mount
 from validation import capacitive_walk as cw
 
@@ -94,6 +94,13 @@ def test_torso_imu_drives_the_lumbar_joint(lumbar_reports: dict, sub: str) -> No
     # (OpenSim's subject01: -13.5 to -1.9 deg); its stride oscillation is a few degrees.
     assert np.abs(lumbar).max() < 20.0
     assert 0.3 < np.std(lumbar[200:]) < 6.0
+    # exo process: the lumbar joint is in the dynamics; the nine contract coordinates are
+    # published.
+    est_cfg = replace(cfg, grf=replace(cfg.grf, source="estimated"))
+    res = process_trial(load_trial(bag, est_cfg), est_cfg)
+    assert {len(e.q) for e in res.estimates} == {len(COORDINATES)}
+    assert res.tau.shape == (len(ests), len(COORDINATES))
+    assert np.isfinite(res.tau[200:]).all()
 
 
 @pytest.mark.parametrize("sub", sorted(SUBJECTS))
