@@ -55,7 +55,7 @@ gait-event detectors); nothing here knows how the walk was generated.
 from __future__ import annotations
 
 from collections import deque
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -174,6 +174,7 @@ class Support:
     toward_com: bool = False  # fore-aft forces from the VPP rule (trail_force[0] unused)
     s_single: float | None = None  # rolling COP fraction in single support (None: from My)
     fixed_cop: bool = False  # double support: nominal COPs kept, not shifted to meet My
+    cop_offsets: tuple[float, float] = (0.0, 0.0)  # m added to the rolling COPs (FEET order)
 
     @property
     def double(self) -> bool:
@@ -237,6 +238,7 @@ def split(
         x = -my / fz_safe
         if support.s_single is not None:
             x = kin.heel_x[foot] + support.s_single * (kin.toe_x[foot] - kin.heel_x[foot])
+            x += support.cop_offsets[FEET.index(foot)]
         if support.toward_com:  # the force points at the centre of mass
             xc, zc = kin.com
             fx = fz * (xc - x) / zc
@@ -254,6 +256,8 @@ def split(
     shift = (-my - sum(nominal[f] * force[f][1] for f in (trail, lead))) / fz_safe
     if support.fixed_cop:
         shift = 0.0
+        for f in (trail, lead):
+            nominal[f] += support.cop_offsets[FEET.index(f)]
     cop = {f: nominal[f] + shift for f in (trail, lead)}
     if support.toward_com:  # each force points at the centre of mass, the rest by Fz share
         xc, zc = kin.com
@@ -465,6 +469,7 @@ def plan_support(
     rule: str = "vpp",
     cop: str = "moment",
     fore_aft: str = "dynamics",
+    cop_offset: Mapping[str, float] | None = None,
 ) -> list[Support]:
     """Contact plan of every frame (offline: uses hindsight for t_to and the COPs).
 
@@ -474,7 +479,8 @@ def plan_support(
     ``fore_aft``: ``dynamics`` gives a single-support foot the whole fore-aft force of the
     dynamics; ``toward_com`` (with ``rolling``) points its force from the COP at the centre of
     mass, as the ``vpp`` split does in double support, so doubly differentiated horizontal
-    motion does not enter.
+    motion does not enter. ``cop_offset`` (with ``rolling``): m added to each foot's rolling
+    COP (e.g. :func:`foot_cop_offsets`).
 
     ``wrenches`` (T, 3): total planar wrench per frame; ``kins``: per-frame kinematics;
     ``intervals``: stance intervals. A frame with no foot in contact (detection gap) puts the
@@ -483,6 +489,7 @@ def plan_support(
     times = np.asarray(times, float)
     if wrench_var is None:
         wrench_var = np.zeros_like(wrenches)
+    offs = tuple(float((cop_offset or {}).get(f, 0.0)) for f in FEET)
 
     def at(t: float, arr: np.ndarray) -> np.ndarray:
         return np.array([np.interp(t, times, arr[:, j]) for j in range(arr.shape[1])])
@@ -499,7 +506,7 @@ def plan_support(
         if len(cs) == 1 or cs[0].foot == cs[1].foot:
             sup = Support((cs[0].foot,))
             roll = cop == "rolling"
-            out.append(_rolling(sup, cs, float(t), fore_aft == "toward_com") if roll else sup)
+            out.append(_rolling(sup, cs, float(t), fore_aft == "toward_com", offs) if roll else sup)
             continue
         lead_c, trail_c = sorted(cs[:2], key=lambda c: -c.start)
         t_hs = lead_c.start if np.isfinite(lead_c.start) else float(times[0])
@@ -519,7 +526,7 @@ def plan_support(
             rule,
             timing_std,
         )
-        out.append(_rolling(sup, cs, float(t)) if cop == "rolling" else sup)
+        out.append(_rolling(sup, cs, float(t), offsets=offs) if cop == "rolling" else sup)
     return out
 
 
@@ -546,7 +553,7 @@ def _stance_progress(c: ContactInterval, t: float) -> float | None:
 
 
 def _rolling(sup: Support, cs: Sequence[ContactInterval], t: float,
-             toward_com: bool = False) -> Support:
+             toward_com: bool = False, offsets: tuple[float, float] = (0.0, 0.0)) -> Support:
     """``sup`` with rolling COPs from the stance progress of its contact intervals (and, with
     ``toward_com``, a single-support fore-aft force pointing from the COP at the COM).
     """
@@ -556,12 +563,14 @@ def _rolling(sup: Support, cs: Sequence[ContactInterval], t: float,
         p = None if c is None else _stance_progress(c, t)
         if p is None:
             return sup
-        return _with(sup, s_single=rolling_fraction(p), toward_com=toward_com)
+        return _with(sup, s_single=rolling_fraction(p), toward_com=toward_com,
+                     cop_offsets=offsets)
     trail, lead = sup.feet
     pt, pl = _stance_progress(by_foot[trail], t), _stance_progress(by_foot[lead], t)
     if pt is None or pl is None:
         return sup
-    return _with(sup, s_trail=rolling_fraction(pt), s_lead=rolling_fraction(pl), fixed_cop=True)
+    return _with(sup, s_trail=rolling_fraction(pt), s_lead=rolling_fraction(pl), fixed_cop=True,
+                 cop_offsets=offsets)
 
 
 DS_DEFAULT = 0.12  # s: double-support duration assumed live until one has been seen
@@ -722,11 +731,13 @@ def estimate(
     cop: str = "moment",
     wrench_filter: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
     fore_aft: str = "dynamics",
+    cop_offset: Mapping[str, float] | None = None,
 ) -> GroundReactionResult:
     """Ground reaction and joint torques of a whole trial (arrays (T, 9), COORDINATES order).
 
     ``var``: per-frame variances (T, 9) of q, qd, qdd, or None (no kinematic uncertainty).
-    ``cop``, ``fore_aft``: see :func:`plan_support`. ``wrench_filter(t, wrenches)``: applied
+    ``cop``, ``fore_aft``, ``cop_offset``: see :func:`plan_support`.
+    ``wrench_filter(t, wrenches)``: applied
     to the total ground wrench (T, 3) before it is split (e.g. a zero-lag low-pass, which
     keeps soft-tissue and differentiation spikes of real kinematics out of the loads).
     """
@@ -741,7 +752,8 @@ def estimate(
     filtered = wrench_filter is not None
     if wrench_filter is not None:
         wr = wrench_filter(t, wr)
-    support = plan_support(t, wr, kins, intervals, wvar, timing_std, rule, cop, fore_aft)
+    support = plan_support(t, wr, kins, intervals, wvar, timing_std, rule, cop, fore_aft,
+                           cop_offset)
     frames = [
         frame_torques(
             biped,
@@ -764,3 +776,21 @@ def estimate(
         [f.loads for f in frames],
         support,
     )
+
+
+def foot_cop_offsets(result: GroundReactionResult, bias: float = 0.0) -> dict[str, float]:
+    """Per-foot offset (m) of the single-support COP the whole-body moment row gives
+    (``-My / Fz``) from the rolling COP, averaged over the trial, plus ``bias``: where each
+    foot's rolling COP should be moved. The moment row is too noisy to place the COP frame
+    by frame, but its mean per foot sees a foot the kinematics put a few cm off.
+    """
+    w = result.wrench
+    x_moment = -w[:, 2] / np.where(np.abs(w[:, 1]) > 1e-6, w[:, 1], np.nan)
+    out = {}
+    for foot in FEET:
+        d = [x_moment[k] - ld[foot].cop[0] for k, (ld, sup) in
+             enumerate(zip(result.loads, result.support, strict=True))
+             if not sup.double and sup.s_single is not None and foot in ld and w[k, 1] > 0]
+        d = [v for v in d if np.isfinite(v)]
+        out[foot] = float(np.mean(d)) + bias if d else 0.0
+    return out

@@ -40,7 +40,9 @@ class GrfSettings:
     ``lowpass_hz`` on the total wrench, offline, see
     ``exo_pipeline.wearable_torques.estimate_torques``; ``cop_std`` (m), ``fore_aft_std`` and
     ``vertical_std`` (fractions of body weight): the estimated loads' model error, added to
-    the published torque std offline, see ``exo_pipeline.wearable_torques.LoadError``).
+    the published torque std offline, see ``exo_pipeline.wearable_torques.LoadError``;
+    ``cop_offset`` ``none`` | ``moment`` and ``cop_offset_bias`` (m): each foot's rolling COP
+    moved by its mean moment-row offset, see ``estimate_torques``).
     ``implausible``: a plate sample above ``plausibility.PEAK_BW`` body weights is used with
     a warning (``warn``) or rejected (``reject``).
     """
@@ -57,6 +59,8 @@ class GrfSettings:
     cop_std: float = 0.0
     fore_aft_std: float = 0.0
     vertical_std: float = 0.0
+    cop_offset: str = "none"
+    cop_offset_bias: float = 0.0
 
     def __post_init__(self) -> None:
         """Validate ``source``, ``split``, ``cop`` and ``lowpass_hz``."""
@@ -64,6 +68,10 @@ class GrfSettings:
             raise TypeError(f"grf: implausible {self.implausible!r} (warn | reject)")
         if self.cop not in ("moment", "rolling"):
             raise TypeError(f"grf: cop {self.cop!r} (moment | rolling)")
+        if self.cop_offset not in ("none", "moment"):
+            raise TypeError(f"grf: cop_offset {self.cop_offset!r} (none | moment)")
+        if not isinstance(self.cop_offset_bias, int | float) or abs(self.cop_offset_bias) > 0.2:
+            raise TypeError(f"grf: cop_offset_bias {self.cop_offset_bias!r}: m, within 0.2")
         if self.fore_aft not in ("dynamics", "toward_com"):
             raise TypeError(f"grf: fore_aft {self.fore_aft!r} (dynamics | toward_com)")
         if not isinstance(self.lowpass_hz, int | float) or not 0.0 <= self.lowpass_hz <= 100.0:

@@ -117,6 +117,10 @@ class Grf(_Section):
     cop_std: Annotated[float, Field(ge=0.0, le=1.0)] | None = None
     fore_aft_std: Annotated[float, Field(ge=0.0, le=1.0)] | None = None
     vertical_std: Annotated[float, Field(ge=0.0, le=1.0)] | None = None
+    cop_offset: Annotated[Literal["none", "moment"] | None, Field(
+        description="move each foot's rolling COP by its mean moment-row offset (offline)"
+    )] = None
+    cop_offset_bias: Annotated[float, Field(ge=-0.2, le=0.2)] | None = None
 
 
 class ImuMount(_Section):

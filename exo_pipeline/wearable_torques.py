@@ -207,6 +207,8 @@ def estimate_torques(
     fore_aft: str = "dynamics",
     to_lead: float = 0.0,
     load_error: LoadError | None = None,
+    cop_offset: str = "none",
+    cop_offset_bias: float = 0.0,
 ) -> WearableTorques:
     """Torques and uncertainty for an estimate stream; contact from its own kinematics
     (Zeni events) unless ``events`` are given (``hs_delay``, ``to_lead``: see
@@ -214,6 +216,9 @@ def estimate_torques(
     :func:`exo_dynamics.ground_reaction.estimate`; ``lowpass_hz`` > 0 low-passes the total
     wrench (:func:`exo_sensors.joint_filter.zero_lag_lowpass`, 4th order two-pass);
     ``load_error``: the loads' model error, added to the std (:func:`model_error_std`).
+    ``cop_offset``: ``moment`` (with ``cop: rolling``) moves each foot's rolling COP by its
+    mean moment-row offset plus ``cop_offset_bias`` (m;
+    :func:`exo_dynamics.ground_reaction.foot_cop_offsets`) and splits again.
     """
     t = np.array([e.t for e in ests])
     q, qd, qdd = (np.array([getattr(e, a) for e in ests]) for a in ("q", "qd", "qdd"))
@@ -231,6 +236,11 @@ def estimate_torques(
         biped, t, q, qd, qdd, iv, var, rule=rule, cop=cop, wrench_filter=filt,  # type: ignore[arg-type]
         fore_aft=fore_aft,
     )
+    if cop_offset == "moment" and cop == "rolling":
+        res = gr.estimate(
+            biped, t, q, qd, qdd, iv, var, rule=rule, cop=cop, wrench_filter=filt,  # type: ignore[arg-type]
+            fore_aft=fore_aft, cop_offset=gr.foot_cop_offsets(res, cop_offset_bias),
+        )
     std, model = res.tau_std, None
     if load_error is not None and not load_error.off:
         model = model_error_std(biped, q, res.loads, load_error)
@@ -320,6 +330,8 @@ def apply(
             fore_aft=getattr(cfg.grf, "fore_aft", "dynamics"),
             to_lead=getattr(cfg.grf, "toe_off_lead", 0.0),
             load_error=load_error(cfg.grf),
+            cop_offset=getattr(cfg.grf, "cop_offset", "none"),
+            cop_offset_bias=getattr(cfg.grf, "cop_offset_bias", 0.0),
         )
     except gr.GroundReactionError as exc:
         notes.append(f"grf.source estimated: {exc}; plate-based torques kept")

@@ -186,6 +186,7 @@ def evaluate(bag: str | Path, cfg: PipelineConfig, skip: float = 2.0,
         biped, ests, hs_delay=cfg.grf.heel_strike_delay, cop=cfg.grf.cop,
         lowpass_hz=cfg.grf.lowpass_hz, rule=cfg.grf.split, fore_aft=cfg.grf.fore_aft,
         to_lead=cfg.grf.toe_off_lead, load_error=wearable_torques.load_error(cfg.grf),
+        cop_offset=cfg.grf.cop_offset, cop_offset_bias=cfg.grf.cop_offset_bias,
     )
     keep = t >= t[0] + skip
     mass = cfg.subject.mass
@@ -278,7 +279,7 @@ def _override(cfg: PipelineConfig, pairs: list[str]) -> PipelineConfig:
     for p in pairs:
         key, _, val = p.partition("=")
         numeric = ("lowpass_hz", "heel_strike_delay", "toe_off_lead", "cop_std",
-                   "fore_aft_std", "vertical_std")
+                   "fore_aft_std", "vertical_std", "cop_offset_bias")
         kw[key] = float(val) if key in numeric else val
     return replace(cfg, grf=replace(cfg.grf, **kw))
 
