@@ -12,14 +12,14 @@ from typing import Any
 import numpy as np
 import yaml
 
-from exo_dynamics.anthropometry import make_subject
+from exo_dynamics.anthropometry import make_subject, with_trunk
 from exo_dynamics.model import build_biped
 from exo_io import opensense
 from exo_io.bagio import read_bag
 from exo_io.config import ConfigError, load_config, read_yaml_mapping
 from exo_msgs_py import topics
 from exo_sensors.calibration import Calibration, CalibrationError, SensorSeries, calibrate
-from exo_sensors.imu_model import SEGMENT_JOINT, Mount, default_mounts
+from exo_sensors.imu_model import MOUNT_JOINT, Mount, default_mounts
 
 IMU = topics.IMU_MSG
 REAL_IMU_TIMING = {"heel_strike_delay": 0.028, "toe_off_lead": 0.034}
@@ -32,8 +32,11 @@ torque errors on subjects 01-03 fall within 1 std (docs/wearable_real_data.md)."
 
 
 def mounts_from_calibration(biped: Any, cal: Calibration) -> dict[str, Mount]:
-    """Calibrated rotations at the default strap-on positions of the model's segments."""
-    segs = [s for s in cal.rotations if s in SEGMENT_JOINT]
+    """Calibrated rotations at the default strap-on positions of the model's segments (a
+    torso sensor only when the model has a lumbar joint).
+    """
+    segs = [s for s in cal.rotations
+            if s in MOUNT_JOINT and biped.model.existJointName(MOUNT_JOINT[s])]
     pos = default_mounts(biped, segs)
     return {s: Mount(s, cal.rotations[s], pos[s].position) for s in segs}
 
@@ -99,15 +102,17 @@ def _mount_yaml(mounts: Mapping[str, Mount]) -> dict[str, Any]:
 
 
 def starter_config(mass: float, height: float, mounts: Mapping[str, Mount],
-                   belts: list[str]) -> dict[str, Any]:
-    """A config for an imported IMU bag: IMU kinematics, belts as plates (one foot each)."""
+                   belts: list[str], lumbar: bool = False) -> dict[str, Any]:
+    """A config for an imported IMU bag: IMU kinematics, belts as plates (one foot each);
+    ``lumbar``: the trunk on a lumbar joint (the torso sensor drives it).
+    """
     plates = {
         b: {"position": [0.0, 0.0, 0.0], "foot": "foot_r" if b.endswith("_r") else "foot_l",
             "threshold": 20.0}
         for b in belts
     }
     return {
-        "subject": {"mass": mass, "height": height},
+        "subject": {"mass": mass, "height": height, **({"lumbar": True} if lumbar else {})},
         "forceplates": plates,
         "kinematics": {"source": "imu"},
         "sensors": {"estimator": "ekf", "imu": _mount_yaml(mounts)},
@@ -159,8 +164,11 @@ def cmd_import_opensense(args: argparse.Namespace) -> int:
     facts = opensense.write_bag(args.out, accel, gyro, ori, belts, bt, window)
     cal = calibrate(*series_from_tables(accel, gyro, ori, window))
     cal.notes[:0] = notes
-    biped = build_biped(make_subject(args.mass, args.height))
-    cfg = starter_config(args.mass, args.height, mounts_from_calibration(biped, cal), facts.belts)
+    lumbar = bool(getattr(args, "lumbar", False))
+    subject = make_subject(args.mass, args.height)
+    biped = build_biped(with_trunk(subject) if lumbar else subject)
+    cfg = starter_config(args.mass, args.height, mounts_from_calibration(biped, cal), facts.belts,
+                         lumbar)
     cfg_path = Path(str(args.out).rstrip("/") + ".yaml")
     _write_config(cfg_path, cfg, cal, f"exo import opensense ({Path(args.accel).name})")
     print(f"wrote {args.out}: {facts.samples} samples of {len(facts.segments)} sensors "

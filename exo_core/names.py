@@ -11,6 +11,8 @@ JOINTS: Final = ("hip_r", "knee_r", "ankle_r", "hip_l", "knee_l", "ankle_l")
 """Actuated sagittal joints, in the order every per-joint array uses."""
 COORDINATES: Final = BASE + JOINTS
 """Generalized coordinates of the planar model: base first, then joints."""
+LUMBAR: Final = "lumbar"
+"""The optional trunk coordinate (rad, trunk extension positive): torso = pelvis_tilt + lumbar."""
 JOINT_KINDS: Final = ("hip", "knee", "ankle")
 """The joints of one leg, proximal first."""
 FEET: Final = ("foot_r", "foot_l")

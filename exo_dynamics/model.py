@@ -10,7 +10,7 @@ import numpy as np
 import pinocchio as pin
 
 from exo_core.errors import ExoError
-from exo_core.names import COORDINATES
+from exo_core.names import COORDINATES, LUMBAR
 from exo_dynamics.anthropometry import Subject
 from exo_dynamics.knee_path import KneePath
 from exo_dynamics.urdf import subject_urdf
@@ -27,7 +27,9 @@ class Biped:
     """A Pinocchio model with the name maps the pipeline needs.
 
     ``idx`` maps a coordinate name to its index in q (nq == nv for this planar model), so a
-    vector ordered as :data:`COORDINATES` is ``x[biped.order]``.
+    vector ordered as :data:`COORDINATES` is ``x[biped.order]``. A model with a ``lumbar``
+    joint has :attr:`coordinates` = :data:`COORDINATES` + (``lumbar``,); a vector of the nine
+    :data:`COORDINATES` then holds the lumbar joint at zero (the welded trunk).
     """
 
     model: pin.Model
@@ -51,18 +53,35 @@ class Biped:
         """Indices in q of :data:`COORDINATES`, in that order (computed once)."""
         return np.array([self.idx[c] for c in COORDINATES])
 
+    @property
+    def has_lumbar(self) -> bool:
+        """True when the trunk has a lumbar joint (else pelvis and torso are welded)."""
+        return LUMBAR in self.idx
+
+    @cached_property
+    def coordinates(self) -> tuple[str, ...]:
+        """All coordinates: :data:`COORDINATES`, then ``lumbar`` when the model has one."""
+        return COORDINATES + ((LUMBAR,) if self.has_lumbar else ())
+
+    @cached_property
+    def full_order(self) -> np.ndarray:
+        """Indices in q of :attr:`coordinates`, in that order."""
+        return np.array([self.idx[c] for c in self.coordinates])
+
     @cached_property
     def _to_pin_index(self) -> np.ndarray | None:
-        """``order``'s inverse when :data:`COORDINATES` are all of q (else None)."""
+        """``full_order``'s inverse when :attr:`coordinates` are all of q (else None)."""
         nv = self.model.nv
-        if len(COORDINATES) != nv:
+        if len(self.coordinates) != nv:
             return None
         inv = np.empty(nv, int)
-        inv[self.order] = np.arange(nv)
+        inv[self.full_order] = np.arange(nv)
         return inv
 
     def to_pin(self, values: np.ndarray) -> np.ndarray:
-        """Reorder a vector from :data:`COORDINATES` order to Pinocchio's q order."""
+        """Reorder a vector from :data:`COORDINATES` (or :attr:`coordinates`) order to
+        Pinocchio's q order; coordinates not given are zero.
+        """
         inv = self._to_pin_index
         values = np.asarray(values, float)
         if inv is not None and values.shape == inv.shape:
@@ -87,6 +106,11 @@ class Biped:
                 p, pd, pdd, _ = self.knee_path.states(qp[k], vp[k], ap[k])
                 qp[[ix, iz]], vp[[ix, iz]], ap[[ix, iz]] = p, pd, pdd
         return qp, vp, ap
+
+    def from_pin_full(self, values: np.ndarray) -> np.ndarray:
+        """Reorder a Pinocchio vector (or rows of them) to :attr:`coordinates` order."""
+        return np.asarray(values).take(self.full_order, -1)
+
 
     def generalized(self, tau_pin: np.ndarray, q_pin: np.ndarray) -> np.ndarray:
         """Generalized forces in :data:`COORDINATES` order from Pinocchio's: with a knee path
@@ -116,14 +140,17 @@ def build_from_urdf(urdf: str, knee_path: KneePath | None = None) -> Biped:
     dofs: dict[str, tuple[int, int, int]] = {}
     if knee_path is not None:
         for side in ("r", "l"):
-            names = (f"knee_{side}", f"knee_tx_{side}", f"knee_tz_{side}")
-            if not all(model.existJointName(n) for n in names):
-                raise ModelError(f"a knee path needs the joints {names} in the URDF")
-            ix, iz = (model.joints[model.getJointId(n)].idx_v for n in names[1:])
-            dofs[side] = (idx[names[0]], ix, iz)
-    expected = len(COORDINATES) + 2 * len(dofs)
+            names_ = (f"knee_{side}", f"knee_tx_{side}", f"knee_tz_{side}")
+            if not all(model.existJointName(n) for n in names_):
+                raise ModelError(f"a knee path needs the joints {names_} in the URDF")
+            ix, iz = (model.joints[model.getJointId(n)].idx_v for n in names_[1:])
+            dofs[side] = (idx[names_[0]], ix, iz)
+    if model.existJointName(LUMBAR):
+        idx[LUMBAR] = model.joints[model.getJointId(LUMBAR)].idx_q
+    expected = len(idx) + 2 * len(dofs)
     if model.nq != expected:
-        raise ModelError(f"URDF has {model.nq} coordinates, expected {expected}")
+        raise ModelError(f"URDF has {model.nq} coordinates, expected {expected}: "
+                         f"{COORDINATES}, optionally {LUMBAR!r} and a knee path's offsets")
     frames: dict[str, int] = {}
     for side in ("r", "l"):
         for f in FOOT_FRAMES:

@@ -89,6 +89,9 @@ class Subject(_Section):
     knee: Annotated[Literal["hinge", "osim"] | None, Field(
         description="hinge, or osim: the knee centre moves along knee_path")] = None
     knee_path: KneePath | None = None
+    lumbar: Annotated[bool | None, Field(
+        description="split the HAT into pelvis and torso on a lumbar joint (a torso IMU "
+                    "drives it)")] = None
 
 
 class Forceplate(_Section):
@@ -143,6 +146,10 @@ class Grf(_Section):
     cop_std: Annotated[float, Field(ge=0.0, le=1.0)] | None = None
     fore_aft_std: Annotated[float, Field(ge=0.0, le=1.0)] | None = None
     vertical_std: Annotated[float, Field(ge=0.0, le=1.0)] | None = None
+    cop_offset: Annotated[Literal["none", "moment"] | None, Field(
+        description="move each foot's rolling COP by its mean moment-row offset (offline)"
+    )] = None
+    cop_offset_bias: Annotated[float, Field(ge=-0.2, le=0.2)] | None = None
 
 
 class ImuMount(_Section):
@@ -180,7 +187,8 @@ class Complementary(_Section):
     leak: Positive | None = None
 
 
-Segment = Literal["pelvis", "thigh_r", "shank_r", "foot_r", "thigh_l", "shank_l", "foot_l"]
+Segment = Literal["pelvis", "thigh_r", "shank_r", "foot_r", "thigh_l", "shank_l", "foot_l",
+                  "torso"]
 
 
 class Sensors(_Section):

@@ -30,7 +30,7 @@ from xml.sax.saxutils import escape
 
 import numpy as np
 
-from exo_dynamics.model import COORDINATES, FEET
+from exo_core.names import COORDINATES, FEET
 from exo_io.bagio import bag_topics, read_bag
 from exo_msgs_py import topics
 from exo_sensors.joint_filter import Estimate

@@ -32,7 +32,8 @@ import numpy as np
 import pinocchio as pin
 from scipy.spatial.transform import Rotation
 
-from exo_dynamics.model import FEET, Biped
+from exo_core.names import FEET
+from exo_dynamics.model import Biped
 from exo_msgs_py import topics
 from exo_msgs_py.cdr_arrays import LayoutError, agrees, layout
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from exo_dynamics.model import JOINTS
+from exo_core.names import JOINTS
 from exo_io.bagio import bag_topics, read_bag
 from exo_msgs_py import topics
 

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from exo_dynamics.model import JOINTS
+from exo_core.names import JOINTS
 from exo_report import plots
 from exo_report.accounting import Accounting, read_accounting
 from exo_report.cycles import cycles_of

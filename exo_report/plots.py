@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from exo_dynamics.model import JOINTS
+from exo_core.names import JOINTS
 from exo_report.cycles import POINTS, CycleStats, normalise, toe_off_percent
 from exo_report.data import LEGS, SIDE, Events, JointSeries
 

@@ -12,9 +12,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from exo_core.names import COORDINATES
 from exo_dynamics.inverse_dynamics import InverseDynamics
 from exo_dynamics.knee_path import KneePath, KneePathError
-from exo_dynamics.model import COORDINATES
 from exo_io.osim_subject import osim_subject, read_osim
 from validation.opensim_subject01 import data_dir
 

@@ -21,7 +21,7 @@ import pytest
 import yaml
 
 from exo_cli import main as cli
-from exo_dynamics.model import COORDINATES
+from exo_core.names import COORDINATES
 from exo_io.bag_out import InputError
 from exo_io.bagio import read_bag
 from exo_io.config import load_config, parse_config

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from exo_cli.main import main
-from exo_dynamics.model import COORDINATES, FEET
+from exo_core.names import COORDINATES, FEET
 from exo_io import sto_export
 from exo_io.config import parse_config
 from exo_pipeline.offline import process_bag

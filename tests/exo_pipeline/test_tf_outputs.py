@@ -8,7 +8,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from exo_dynamics.model import COORDINATES, build_from_urdf
+from exo_core.names import COORDINATES
+from exo_dynamics.model import build_from_urdf
 from exo_io.bagio import read_bag
 from exo_io.config import parse_config
 from exo_pipeline.offline import process_bag

@@ -10,7 +10,7 @@ import pytest
 from matplotlib.image import imread
 
 from exo_cli.main import main, truth_rmse
-from exo_dynamics.model import JOINTS
+from exo_core.names import JOINTS
 from exo_io.config import parse_config
 from exo_pipeline.offline import process_bag
 from exo_report.accounting import read_accounting
