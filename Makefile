@@ -18,8 +18,9 @@ test: $(STAMP)
 	$(PY) -m pytest -q
 	$(MAKE) --no-print-directory lint
 
-# Everyday tier: the numerical core, bag I/O, config and the offline pipeline; not the live
-# node suite, the real-data validation, the fuzz runs or the Dask cluster tests.
+# Everyday tier (about a minute): the numerical core, bag I/O, config and the offline pipeline,
+# without the tests marked slow (each over a second or so), the live node suite, the
+# real-data validation, the fuzz runs and the Dask cluster tests. `make test` runs them all.
 test-fast: $(STAMP)
 	$(PY) -m pytest -q -m "not slow" --ignore=tests/validation --ignore=tests/exo_ros \
 		--ignore=tests/fuzz

@@ -98,6 +98,7 @@ def test_fingerprint_follows_inputs(tmp_path: Path) -> None:
     assert fingerprint(TrialSpec("a", str(bag), str(cfg), {"mass": 70})) != fingerprint(spec)
 
 
+@pytest.mark.slow
 def test_cli_bad_manifest_is_one_line_and_exit_2(tmp_path: Path) -> None:
     import subprocess
     import sys

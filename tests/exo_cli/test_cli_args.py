@@ -29,6 +29,7 @@ CONFIG = str(ROOT / "config" / "demo.yaml")
          "--nodes: unknown foo; choose from joint_state, inverse_dynamics, gait_phase"),
     ],
 )
+@pytest.mark.slow
 def test_bad_argument_is_one_line_and_exit_2(tmp_path: Path, args: list[str], says: str) -> None:
     if args[0] == "synth":
         args = [*args, "--out", str(tmp_path / "out")]

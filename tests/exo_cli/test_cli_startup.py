@@ -45,6 +45,7 @@ def test_parsers_import_no_heavy_module(argvs: list[list[str]]) -> None:
     assert out.stdout.splitlines()[-1] == "loaded:"
 
 
+@pytest.mark.slow
 def test_lazy_command_runs_its_module() -> None:
     """A lazily named command is the real one once run (``exo seeds 000`` end to end)."""
     out = subprocess.run([sys.executable, "-m", "exo_cli.main", "seeds", "000"],

@@ -42,6 +42,7 @@ def _truth(bag: Path):
     return np.array(t), np.array(tau), np.array(qd)
 
 
+@pytest.mark.slow
 def test_truth_statistics_and_cycles(walk):
     """From /truth/joint_torques: heel strikes at k * stride (right), (k + 1/2) * stride
     (left), with one constant lag under 10 ms (where the ramped load leaves the noise
@@ -73,6 +74,7 @@ def test_truth_statistics_and_cycles(walk):
     assert "accelerations from /truth/joint_state_estimate" in notes
 
 
+@pytest.mark.slow
 def test_process_writes_sizing_per_cycle_and_size_reads_the_output(walk, tmp_path, capsys):
     """Process writes /exo/actuator_sizing after every completed cycle (the last one is
     final); size on the output bag gives the input run's table (same torques and
@@ -129,6 +131,7 @@ def test_size_errors_are_reported(walk, tmp_path, capsys):
     assert "motors" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_size_leaves_out_frames_whose_stamp_was_never_set(walk, tmp_path):
     """A live recording's first torque frame may carry stamp 0 in a stream of clock times
     (issue 19: work per cycle 0.0); that frame is left out and said so.

@@ -6,6 +6,7 @@ from functools import cache
 
 import numpy as np
 import pinocchio as pin
+import pytest
 
 from exo_dynamics import ground_reaction as gr
 from exo_dynamics.anthropometry import make_subject
@@ -38,6 +39,7 @@ def test_sta_boundary_values() -> None:
     assert np.all(np.diff(gr.sta_vertical(np.linspace(0, 1, 50))) <= 0)
 
 
+@pytest.mark.slow
 def test_base_wrench_equals_true_total_load() -> None:
     """The base rows give the synthetic's total ground force and moment exactly."""
     b = biped()
@@ -93,6 +95,7 @@ def test_linearised_std_matches_monte_carlo() -> None:
     np.testing.assert_allclose(res.tau_std[3:], mc[3:], rtol=0.2, atol=0.05)
 
 
+@pytest.mark.slow
 def test_causal_plan_equals_offline_once_a_double_support_is_seen() -> None:
     """Live plan (events fed as they happen) against the hindsight plan on a 3 s walk with
     the exact contact times: every frame has the same feet; from the second double support

@@ -91,6 +91,7 @@ def test_written_bag_reads_in_rosbags_and_mcap(recorded):
     assert recover(bag).endswith("complete: nothing to recover")
 
 
+@pytest.mark.slow
 def test_truncated_at_random_offsets(recorded, tmp_path):
     bag, sizes = recorded
     size = (bag / "bag.mcap").stat().st_size

@@ -279,6 +279,7 @@ def test_analog_scale_is_honoured(tmp_path: Path) -> None:
     np.testing.assert_allclose(got_cop, [[0.4, 0.25, 0.0]] * 20, atol=1e-7)
 
 
+@pytest.mark.slow
 def test_synthetic_walk_through_c3d_gives_the_same_torques(tmp_path: Path) -> None:
     """A synthetic walk's markers and plates (``exo synth --markers``) written as a C3D file
     (mm, type-2 plates 40 mm deep under their surfaces, z down), imported and processed,

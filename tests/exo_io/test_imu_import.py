@@ -39,6 +39,7 @@ def synth_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return bag
 
 
+@pytest.mark.slow
 def test_csv_round_trip(synth_bag: Path, tmp_path: Path) -> None:
     ref = _imu_arrays(synth_bag)
     files = []

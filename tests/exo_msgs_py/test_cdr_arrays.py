@@ -31,6 +31,7 @@ def _same(ts, msgtype: str, raw: bytes, arrays: ca.TopicArrays, k: int) -> None:
         assert (tuple(theirs) if isinstance(col[k], tuple) else theirs) == col[k], path
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("bag", BAGS, ids=lambda p: p.name)
 def test_every_record_of_every_bundled_bag(bag: Path) -> None:
     for rt in read_topics(bag):
@@ -101,6 +102,7 @@ def _mutate(raws: list[bytes], edits: list[tuple[int, int, int, int]]) -> list[b
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(st.tuples(st.integers(0, 3), st.integers(0, 39), st.integers(0, 400),
                           st.integers(0, 255)), min_size=1, max_size=6))
+@pytest.mark.slow
 def test_corrupted_records_are_never_decoded_wrong(edits: list[tuple[int, int, int, int]]
                                                    ) -> None:
     """Whatever was broken: a record decoded at array speed is one rosbags decodes to the

@@ -143,6 +143,7 @@ def test_shm_profile_is_host_only():
     assert [a.text for a in peers] == ["127.0.0.1", "127.0.0.1"]  # discovery on loopback
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not Path("/proc/net/snmp").exists(), reason="needs Linux /proc")
 def test_shm_carries_the_data_and_udp_profile_does_not():
     received, udp, listening = _exchange(dds.SHM_PROFILE)
@@ -154,6 +155,7 @@ def test_shm_carries_the_data_and_udp_profile_does_not():
     assert udp >= N
 
 
+@pytest.mark.slow
 def test_exo_run_network_shm_starts_and_stops(tmp_path):
     root = Path(__file__).resolve().parents[2]
     env = {

@@ -37,6 +37,7 @@ def _cfg(threshold=20.0, **kinematics):
     return parse_config(raw)
 
 
+@pytest.mark.slow
 def test_true_kinematics_reproduce_true_torques(clean_bag):
     """Fed the true q, qd, qdd and exact plate wrenches, the torques equal the truth to
     1e-6 N m (threshold 0 so no small load is dropped). The truth comes from the whole-body
@@ -76,6 +77,7 @@ def test_noise_free_angles_through_the_smoother(clean_bag):
     assert max(rmse.values()) < 0.5, rmse
 
 
+@pytest.mark.slow
 def test_noisy_trial_hip_and_knee_rmse(noisy_bag):
     """0.5 deg angle noise, 1 mm pelvis noise, 1 N plate noise, 20 N threshold, RTS.
 
@@ -92,6 +94,7 @@ def test_noisy_trial_hip_and_knee_rmse(noisy_bag):
     assert all(res.stats.n_rejected(t) == 0 for t in res.stats.topics())
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
 def test_bag_round_trip(tmp_path, storage):
     bag = tmp_path / f"in_{storage}"
@@ -259,6 +262,7 @@ def test_urdf_command_writes_the_model_it_uses(tmp_path):
     assert sum(i.mass for i in b.model.inertias) == pytest.approx(65.0)
 
 
+@pytest.mark.slow
 def test_synth_is_deterministic_for_a_seed(tmp_path):
     def contents(path):
         return [
@@ -274,6 +278,7 @@ def test_synth_is_deterministic_for_a_seed(tmp_path):
     assert contents(tmp_path / "a") != contents(tmp_path / "c")
 
 
+@pytest.mark.slow
 def test_demo_bag_is_what_exo_synth_writes(tmp_path):
     """The shipped bag is reproducible: its first second equals a fresh 1 s synth with the
     command in config/demo.yaml (noise is drawn in time order, so a prefix matches). Topics,

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
+
 from exo_io.bagio import open_writer, read_bag
 from exo_io.config import load_config, parse_config, read_yaml_mapping
 from exo_msgs_py import topics
@@ -32,6 +34,7 @@ def test_clean_demo_bag_has_no_warning() -> None:
     assert _warnings(process_bag(DEMO, load_config(CONFIG), None)) == []
 
 
+@pytest.mark.slow
 def test_plate_forces_in_the_wrong_units_are_named(tmp_path: Path) -> None:
     _scaled_plates(tmp_path / "kN", 1000.0)  # issue 19: knee 45,000 N m and no warning
     notes = _warnings(process_bag(tmp_path / "kN", load_config(CONFIG), None))
@@ -59,6 +62,7 @@ def test_angles_outside_anatomy_are_named() -> None:
     assert note.startswith("knee_r: 10 frames outside -20..160 deg")
 
 
+@pytest.mark.slow
 def test_implausible_plate_samples_counted_or_rejected(tmp_path: Path) -> None:
     """Per sample, offline and live alike (``PlateBuffer``): a vertical force above 5 body
     weights is counted as a note and used (``grf.implausible: warn``) or rejected.

@@ -52,6 +52,7 @@ def _filterpy_settle_frames(s: FilterSettings, dt: float) -> int:
     raise AssertionError("never settled")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("rate", [100.0, 1000.0])
 def test_settling_matches_an_independent_filter(rate: float) -> None:
     s = FilterSettings(method="kalman")
@@ -90,6 +91,7 @@ def _shifted(src: Path, out: Path, at: float, shift: float, drop: tuple[float, f
             w.write(m.topic, m.msgtype, t, m.msg, log_t=m.log_ns * 1e-9)
 
 
+@pytest.mark.slow
 def test_clock_jump_back_is_not_spliced(tmp_path: Path) -> None:
     """Issue 19's row "clock jumps back 2 s": the data stamped before the stream's time are
     rejected and counted, the filter restarts where the stream resumes, and no torque
@@ -114,6 +116,7 @@ def test_clock_jump_back_is_not_spliced(tmp_path: Path) -> None:
     assert np.all(peak <= 1.1 * clean_peak), (peak, clean_peak)
 
 
+@pytest.mark.slow
 def test_stall_longer_than_max_gap_restarts(tmp_path: Path) -> None:
     cfg = load_config(ROOT / "config" / "demo.yaml")
     _shifted(DEMO, tmp_path / "stall", at=1e9, shift=0.0, drop=(4.0, 4.5))
@@ -137,6 +140,7 @@ def _hip_r_missing(src: Path, out: Path, start: float, end: float) -> None:
             w.write(m.topic, m.msgtype, m.stamp, m.msg, log_t=m.log_ns * 1e-9)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("method", ["kalman", "rts"])
 def test_a_long_gap_gives_no_torque_not_an_extrapolated_one(tmp_path: Path, method: str) -> None:
     """Issue 19's row "hip_r NaN for 1 s": the ankle_l peak was 306 N m (clean 123), from a

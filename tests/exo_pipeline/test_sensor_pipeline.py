@@ -47,6 +47,7 @@ def test_shipped_bags_are_small():
         assert _size(bag) <= 5 * 1024 * 1024, bag
 
 
+@pytest.mark.slow
 def test_imu_bag_through_the_pipeline(imu_result):
     """7 IMUs at 200 Hz, chain EKF: hip/knee angle RMSE within 2 deg (the goal), velocity
     within 3 deg/s, hip and knee torque within 10 N m; every IMU sample used.
@@ -63,6 +64,7 @@ def test_imu_bag_through_the_pipeline(imu_result):
     assert np.all(np.isfinite(res.estimates[-1].var_q))
 
 
+@pytest.mark.slow
 def test_complementary_baseline_is_worse(imu_result):
     """Same bag, per-segment complementary filters: angle RMSE several times the EKF's, and
     a larger knee torque error.
@@ -75,6 +77,7 @@ def test_complementary_baseline_is_worse(imu_result):
     assert base["tau"][T_KNEE].mean() > ekf["tau"][T_KNEE].mean()
 
 
+@pytest.mark.slow
 def test_lab_bag_through_the_pipeline(lab_result):
     """Markers (1 mm, occlusions) + Kalman/RTS: hip/knee within 1 deg, pelvis position
     within 3 mm, hip/knee torque within 6 N m; gaps were bridged and counted.
@@ -89,6 +92,7 @@ def test_lab_bag_through_the_pipeline(lab_result):
     assert any("gap-filled" in n for n in res.stats.notes)
 
 
+@pytest.mark.slow
 def test_accel_only_and_cli(tmp_path):
     """``exo synth --imu ... --accel-only`` flags gyro/orientation with -1; ``exo process``
     then falls back to the accelerometer-only EKF (hip/knee within 3 deg).
@@ -106,6 +110,7 @@ def test_accel_only_and_cli(tmp_path):
     assert main(["synth", "--out", str(tmp_path / "x"), "--imu", "arm"]) == 2
 
 
+@pytest.mark.slow
 def test_mocap4r2_markers_give_the_same_angles(tmp_path, lab_result):
     """The lab bag's frames re-recorded as mocap4r2_msgs/Markers (occluded markers left
     out, as its drivers do) give the same coordinates.

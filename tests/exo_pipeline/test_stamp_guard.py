@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from exo_core.names import COORDINATES, JOINTS
 from exo_io.bagio import open_writer, read_bag
@@ -56,6 +57,7 @@ def _poisoned(out: Path) -> None:
             w.write(m.topic, m.msgtype, t, m.msg, log_t=m.log_ns * 1e-9)
 
 
+@pytest.mark.slow
 def test_poisoned_bag_gives_the_clean_torques(tmp_path: Path) -> None:
     """Issue 19's first row: one stamp at sec = 2^31-1 rejected 499 of 1,000 frames and put
     3e19 N m in the peak table. Now: that sample alone is rejected and every other frame's

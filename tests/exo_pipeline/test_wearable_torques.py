@@ -145,6 +145,7 @@ def rmse_per_kg(err: np.ndarray, mask: np.ndarray) -> float:
     return float(np.sqrt(np.mean(err[:, HIP_KNEE][mask] ** 2)) / MASS)
 
 
+@pytest.mark.slow
 def test_single_support_exact_with_true_kinematics() -> None:
     """Single support needs no assumption: exact to round-off with exact kinematics."""
     r = run(5.0, "true")
@@ -155,6 +156,7 @@ def test_single_support_exact_with_true_kinematics() -> None:
     assert np.abs(r["res"].tau[:, :3]).max() < 1e-6  # no pelvis residual by construction
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("speed", SPEEDS)
 def test_rmse_table(speed: float) -> None:
     """Hip/knee torque RMSE per phase against truth (N m/kg), printed; bounds below."""
@@ -234,6 +236,7 @@ def foot_force(samples: list, foot: str) -> np.ndarray:
     )
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("speed", SPEEDS)
 def test_ground_reaction_accuracy(speed: float) -> None:
     """Estimated vs true ground reaction (measured-angle path): total Fx, Fz; per-foot Fz
@@ -293,6 +296,7 @@ def test_plates_agree_and_uncertainty_covers(speed: float) -> None:
     assert agree["swing"] < 0.01
 
 
+@pytest.mark.slow
 def test_exo_process_estimated_bag(tmp_path: object) -> None:
     """``exo process`` with ``grf: {source: estimated}`` on a 4 s bag that also has plates:
     torques close to truth in single support, std topic and foot loads in the output bag.
@@ -326,6 +330,7 @@ def test_exo_process_estimated_bag(tmp_path: object) -> None:
     assert counts["/exo/ground_reaction/foot_r"] == res.frames
 
 
+@pytest.mark.slow
 def test_imu_bag_source_agnostic() -> None:
     """The colleague's IMU path (bags/imu_walk_5kmh, chain EKF) feeds the same estimator:
     ground reaction and single-support torques against the bag's truth.

@@ -188,6 +188,7 @@ PLATE_LEVELS = {  # source -> the force level its events cross (heel strike, toe
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("speed", SPEEDS)
 def test_timing_errors_and_counts(speed: float) -> None:
     """Every source: bounded bias and worst error, no missed or extra events over 60 s."""
@@ -267,6 +268,7 @@ def test_gyro_ignores_noise_crossings_in_stance() -> None:
     assert ge.detect_gyro_events(t, omega, "left") == []
 
 
+@pytest.mark.slow
 def test_process_bag_writes_gait_topics(tmp_path: object) -> None:
     """``exo process`` path: /exo/gait_events and /exo/gait_phase in the output bag, cycles
     in the summary (6 s synthetic bag: 5 strides per leg from the plates).

@@ -81,6 +81,7 @@ def true_sub_phase(pattern: object, t: np.ndarray, leg: str) -> np.ndarray:
     )
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("speed", [3.0, 5.0, 7.0])
 def test_cycle_fraction_live_and_offline(speed: float) -> None:
     """Live RMSE within 2.5 % of the cycle (detection latency + stride prediction), offline

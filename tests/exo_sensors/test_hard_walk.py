@@ -91,6 +91,7 @@ def _rmse_deg(tr, mounts, walk, settings=None):
     return np.rad2deg(np.sqrt(np.mean((q[sel] - kin.coordinates(st.t[sel])) ** 2, axis=0)))
 
 
+@pytest.mark.slow
 def test_soft_tissue_is_as_on_real_shanks(trial):
     """The oscillation the hard walk adds to the shank accelerometer (exact readings, with
     minus without): a peak between 4 and 8 m/s^2 in stance (real Xsens shanks: about +/-7;
@@ -129,6 +130,7 @@ def test_calibration_recovers_the_mountings(trial):
         assert err < 1.5, s
 
 
+@pytest.mark.slow
 def test_chain_ekf_with_calibrated_mountings(trial):
     """Mounting errors, misalignment and pelvis sway without soft tissue: with the
     calibrated mountings the chain EKF keeps hip and knee within the 2 deg goal; told the
@@ -148,6 +150,7 @@ def test_chain_ekf_with_calibrated_mountings(trial):
     "soft tissue at real amplitudes takes the chain EKF beyond the 2 deg goal: its "
     "accelerometer noise model (accel_std 0.2 m/s^2, white) assumes far less than a 10 Hz "
     "oscillation of several m/s^2 (issue 18 item 4: soft-tissue rejection)"))
+@pytest.mark.slow
 def test_chain_ekf_meets_the_goal_on_the_hard_walk(trial):
     """The whole hard walk, calibrated mountings, default settings: hip and knee within
     the 2 deg goal.
@@ -186,6 +189,7 @@ def _wearable_rmse(tr, walk: str) -> float:
 TORQUE_GOAL = 0.08  # N m/kg at hip and knee: issue 8's goal for torques without plates
 
 
+@pytest.mark.slow
 def test_wearable_torques_without_soft_tissue(trial):
     """Mounting errors, misalignment and pelvis sway, calibrated mountings, IMUs through the
     EKF and RTS, no plates: hip/knee torques within issue 8's goal (as on the clean walk).
@@ -198,6 +202,7 @@ def test_wearable_torques_without_soft_tissue(trial):
 @pytest.mark.xfail(strict=True, reason=(
     "soft tissue: the accelerations it adds enter the base-row ground reaction, and the "
     "plate-free torques miss issue 8's goal (issue 18 item 4: soft-tissue rejection)"))
+@pytest.mark.slow
 def test_wearable_torques_on_the_hard_walk(trial):
     """The whole hard walk through the wearable path: hip/knee within issue 8's goal."""
     rmse = _wearable_rmse(trial, "hard")

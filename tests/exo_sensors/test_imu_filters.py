@@ -58,6 +58,7 @@ def ekf_run(walk):
     return _run(ChainEKF(biped, mounts, ChainSettings()), st)
 
 
+@pytest.mark.slow
 def test_chain_ekf_meets_the_goal(walk, ekf_run):
     """Joint angles within 1.5 deg RMSE at hip, knee and ankle (goal: 2 deg at hip/knee),
     velocities within 2 deg/s, accelerations within 250 deg/s^2; variances are reported.
@@ -109,6 +110,7 @@ def test_input_is_checked(walk):
         simulate_imus(biped, kin, mounts, 1.0, 50.0)
 
 
+@pytest.mark.slow
 def test_orientation_is_used_when_provided(walk):
     """AHRS orientation (1 deg noise) enters as the up vector in sensor axes: with it the
     EKF stays within 1.5 deg; with a wrong orientation it is pulled off, so it was used.

@@ -44,6 +44,7 @@ def _id(biped: Biped, rec: Record, k: int, a: np.ndarray) -> np.ndarray:
     return b.from_pin(tau)
 
 
+@pytest.mark.slow
 def test_simulation_is_a_supported_squat(squat: Record) -> None:
     fz = np.array([f[:, 2] for f in squat.forces.values()])
     weight = 65 * 9.81 * 0.967  # the Winter table's segments sum to 96.7 % of body mass

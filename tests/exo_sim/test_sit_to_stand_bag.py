@@ -27,6 +27,7 @@ def _cfg(threshold, **kin):
     return parse_config(raw)
 
 
+@pytest.mark.slow
 def test_true_kinematics_and_seat_plate_reproduce_true_torques(sts_bag):
     """The seat load (on the pelvis until seat-off) and the foot loads, with true
     kinematics: torques equal the truth to 1e-6 N m (threshold 0 keeps the fading seat).
@@ -68,6 +69,7 @@ def test_truth_phases_are_in_seed004_order(sts_bag):
     assert firsts == ["sitting", "I", "II", "III", "standing"]
 
 
+@pytest.mark.slow
 def test_cli_writes_the_sit_to_stand_bag(tmp_path, capsys):
     assert (
         main(

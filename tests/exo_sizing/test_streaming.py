@@ -131,6 +131,7 @@ def _frames(seconds, rate=1000.0, stride=1.1):
     return out, idx
 
 
+@pytest.mark.slow
 def test_sizing_step_history_is_whole_chunks_and_matches_size_actuators(settings):
     """12 s of walking with a 4-s history: after each stride the sizing equals
     ``size_actuators`` (motor search included, no cache) on the frames the step kept, which
