@@ -443,7 +443,8 @@ def plan_support(
     times = np.asarray(times, float)
     if wrench_var is None:
         wrench_var = np.zeros_like(wrenches)
-    offs = tuple(float((cop_offset or {}).get(f, 0.0)) for f in FEET)
+    offsets = cop_offset or {}
+    offs = (float(offsets.get(FEET[0], 0.0)), float(offsets.get(FEET[1], 0.0)))
 
     def at(t: float, arr: np.ndarray) -> np.ndarray:
         return np.array([np.interp(t, times, arr[:, j]) for j in range(arr.shape[1])])

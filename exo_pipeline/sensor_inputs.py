@@ -134,7 +134,7 @@ class ImuCollector:
         """Validate one Imu message (used or counted as rejected)."""
         st = self.stats
         st.received[topic] += 1
-        seg = topics.segment_of_imu_topic(topic)
+        seg = topics.segment_of_imu_topic(topic) or ""
         trunk = seg in TRUNK_SEGMENT_JOINT and self.segments is not None and seg in self.segments
         if seg not in topics.IMU_SEGMENTS and not trunk:
             st.reject(topic, "unknown segment")

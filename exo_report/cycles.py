@@ -7,7 +7,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from exo_sizing.actuator_sizing import cycle_curves
+
+from exo_sizing.statistics import cycle_curves
 
 POINTS = 101  # 0, 1, ..., 100 % of the cycle
 

@@ -104,8 +104,8 @@ def read_opensim_reference(paths: list[Path]) -> JointSeries:
     """OpenSim results as a reference: an ID ``.sto`` (``*_moment`` columns) and/or an IK
     ``.mot`` (coordinates), in the project's signs (knee = -knee_angle).
     """
+    from exo_io.opensim_tables import read_table
     from exo_io.sto_export import OPENSIM_COORDINATES
-    from validation.opensim_subject01 import read_table
 
     t = None
     cols: dict[str, np.ndarray] = {}

@@ -64,10 +64,9 @@ def reference_rms(s: JointSeries, ref: JointSeries) -> dict[str, tuple[float, fl
 
 def _sizing(bag: Path, out: Path, actuators: str | None, mass: float | None
             ) -> tuple[list[Path], str, list[str]]:
-    from exo_sizing.actuator_sizing import SizingError, load_actuators
-
     from exo_cli.size_cmd import size_bag
     from exo_pipeline.sizing_outputs import DEFAULT_ACTUATORS, plot_operating_points, table
+    from exo_sizing.catalogue import SizingError, load_actuators
 
     try:
         settings = load_actuators(actuators or DEFAULT_ACTUATORS)
