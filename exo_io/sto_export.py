@@ -30,6 +30,7 @@ from xml.sax.saxutils import escape
 
 import numpy as np
 
+from exo_core.errors import InputError
 from exo_core.names import COORDINATES, FEET
 from exo_io.bagio import bag_topics, read_bag
 from exo_msgs_py import topics
@@ -57,7 +58,7 @@ CALCANEUS = {"foot_r": "calcn_r", "foot_l": "calcn_l"}  # OpenSim foot bodies
 WORLD_TO_OSIM = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
 
 
-class ExportError(ValueError):
+class ExportError(InputError):
     """Raised for a bag that lacks what an export needs."""
 
 

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from exo_core.errors import InputError
 from exo_core.names import JOINTS
 from exo_io.bagio import bag_topics, read_bag
 from exo_msgs_py import topics
@@ -15,7 +16,7 @@ LEGS = ("right", "left")
 SIDE = {"right": "r", "left": "l"}
 
 
-class ReportError(ValueError):
+class ReportError(InputError):
     """Raised for a bag or reference the report cannot use."""
 
 

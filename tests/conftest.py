@@ -52,3 +52,25 @@ def spin_until(executor: Any, done: Callable[[], bool], timeout: float = 5.0) ->
 def spin() -> Callable[..., bool]:
     """The :func:`spin_until` helper, as a fixture."""
     return spin_until
+
+
+@pytest.fixture(scope="session")
+def process_synthetic() -> Callable[..., tuple[Any, Any]]:
+    """A synthetic walk with two plates written to ``d / "in"`` and processed into
+    ``d / "out"`` (and ``csv``, if given): ``run(d, duration, seed, csv=None)`` returns the
+    config and the result.
+    """
+    from exo_io.config import parse_config
+    from exo_pipeline.offline import process_bag
+    from exo_sim.walk_bag import SynthSettings, plate_config, synth_config, write_synthetic
+
+    def run(d: Any, duration: float, seed: int, csv: Any = None) -> tuple[Any, Any]:
+        s = SynthSettings(duration=duration, seed=seed)
+        write_synthetic(d / "in", s)
+        raw = synth_config(s)
+        raw["forceplates"] = plate_config()
+        cfg = parse_config(raw)
+        return cfg, process_bag(d / "in", cfg, d / "out", csv, show_progress=False)
+
+    return run
+

@@ -10,9 +10,6 @@ import pytest
 from exo_cli.main import main
 from exo_core.names import COORDINATES, FEET
 from exo_io import sto_export
-from exo_io.config import parse_config
-from exo_pipeline.offline import process_bag
-from exo_sim.walk_bag import SynthSettings, plate_config, synth_config, write_synthetic
 from validation.opensim_subject01 import WINDOW, run_trial
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -101,14 +98,9 @@ def test_exported_subject01_moments_match_opensims_own_file(tmp_path):
 
 
 @pytest.fixture(scope="module")
-def processed(tmp_path_factory):
+def processed(tmp_path_factory, process_synthetic):
     d = tmp_path_factory.mktemp("export")
-    s = SynthSettings(duration=3.0, seed=3)
-    write_synthetic(d / "in", s)
-    raw = synth_config(s)
-    raw["forceplates"] = plate_config()
-    res = process_bag(d / "in", parse_config(raw), d / "out", d / "csv_process",
-                      show_progress=False)
+    _, res = process_synthetic(d, 3.0, 3, d / "csv_process")
     return d, res
 
 

@@ -11,9 +11,6 @@ import pytest
 from exo_core.names import COORDINATES
 from exo_dynamics.model import build_from_urdf
 from exo_io.bagio import read_bag
-from exo_io.config import parse_config
-from exo_pipeline.offline import process_bag
-from exo_sim.walk_bag import SynthSettings, plate_config, synth_config, write_synthetic
 
 
 def _ry(angle: float) -> np.ndarray:
@@ -51,14 +48,9 @@ def hand_poses(subject, q: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray
 
 
 @pytest.fixture(scope="module")
-def processed(tmp_path_factory):
+def processed(tmp_path_factory, process_synthetic):
     d = tmp_path_factory.mktemp("tf")
-    s = SynthSettings(duration=2.5, seed=7)
-    write_synthetic(d / "in", s)
-    raw = synth_config(s)
-    raw["forceplates"] = plate_config()
-    cfg = parse_config(raw)
-    res = process_bag(d / "in", cfg, d / "out", show_progress=False)
+    cfg, res = process_synthetic(d, 2.5, 7)
     return d, cfg, res
 
 

@@ -11,25 +11,18 @@ from matplotlib.image import imread
 
 from exo_cli.main import main, truth_rmse
 from exo_core.names import JOINTS
-from exo_io.config import parse_config
-from exo_pipeline.offline import process_bag
 from exo_report.accounting import read_accounting
 from exo_report.data import read_opensim_reference
 from exo_report.html import reference_rms, write_report
-from exo_sim.walk_bag import SynthSettings, plate_config, synth_config, write_synthetic
 
 ROOT = Path(__file__).resolve().parents[2]
 ID_STO = ROOT / "validation" / "opensim_subject01_walk" / "subject01_walk_ID.sto"
 
 
 @pytest.fixture(scope="module")
-def processed(tmp_path_factory):
+def processed(tmp_path_factory, process_synthetic):
     d = tmp_path_factory.mktemp("report")
-    s = SynthSettings(duration=4.0, seed=5)
-    write_synthetic(d / "in", s)
-    raw = synth_config(s)
-    raw["forceplates"] = plate_config()
-    res = process_bag(d / "in", parse_config(raw), d / "out", show_progress=False)
+    _, res = process_synthetic(d, 4.0, 5)
     return d, res
 
 

@@ -8,6 +8,7 @@ import pytest
 from exo_dynamics.anthropometry import Subject, make_subject
 from exo_dynamics.inverse_dynamics import rnea_with_loads
 from exo_dynamics.model import Biped, build_biped
+from exo_sim.reference.whole_body import PlanarLoad
 
 TOL = 1e-9  # N m
 # Joint ranges (rad) for random states: hip, knee, ankle; pelvis tilt.
@@ -63,3 +64,21 @@ def report() -> Callable[[str, float], None]:
         assert err <= TOL
 
     return check
+
+
+def _random_loads(rng: np.random.Generator, q: np.ndarray) -> tuple[dict, PlanarLoad]:
+    feet = {
+        f: PlanarLoad(np.array([rng.normal(0, 150), rng.uniform(0, 900)]),
+                      np.array([rng.normal(0, 0.4), rng.normal(0, 0.05)]), rng.normal(0, 5))
+        for f in ("foot_r", "foot_l")
+    }
+    seat = PlanarLoad(np.array([rng.normal(0, 20), rng.uniform(0, 500)]),
+                      q[:2] + rng.normal(0, 0.05, 2))
+    return feet, seat
+
+
+@pytest.fixture
+def random_loads() -> Callable[[np.random.Generator, np.ndarray], tuple[dict, PlanarLoad]]:
+    """Random loads on both feet (force, point, couple) and a seat near the pelvis."""
+    return _random_loads
+

@@ -30,17 +30,6 @@ def _wrench(load: PlanarLoad) -> np.ndarray:
     return np.concatenate([f3, moment])
 
 
-def _loads(rng: np.random.Generator, q: np.ndarray) -> tuple[dict[str, PlanarLoad], PlanarLoad]:
-    feet = {
-        f: PlanarLoad(np.array([rng.normal(0, 150), rng.uniform(0, 900)]),
-                      np.array([rng.normal(0, 0.4), rng.normal(0, 0.05)]), rng.normal(0, 5))
-        for f in ("foot_r", "foot_l")
-    }
-    seat = PlanarLoad(np.array([rng.normal(0, 20), rng.uniform(0, 500)]),
-                      q[:2] + rng.normal(0, 0.05, 2))
-    return feet, seat
-
-
 @pytest.fixture(scope="module")
 def trunk_biped(subject: Subject) -> Biped:
     return build_biped(with_trunk(subject))
@@ -85,7 +74,8 @@ def test_trunk_rejects_a_pelvis_heavier_than_the_hat(subject: Subject) -> None:
 
 
 def test_locked_lumbar_equals_welded_model(
-    biped: Biped, trunk_biped: Biped, random_state: Callable, report: Callable,
+    biped: Biped, trunk_biped: Biped, random_state: Callable, random_loads: Callable,
+    report: Callable,
 ) -> None:
     """Random states and loads, the lumbar joint held at zero (a nine-coordinate vector):
     every generalized force and the ground wrench of the base rows equal the welded model's.
@@ -94,7 +84,7 @@ def test_locked_lumbar_equals_welded_model(
     err = 0.0
     for _ in range(30):
         q, v, a = random_state(rng)
-        feet, seat = _loads(rng, q)
+        feet, seat = random_loads(rng, q)
         wr = {**{f: _wrench(ld) for f, ld in feet.items()}, "seat": _wrench(seat)}
         taus = [b.from_pin(rnea_with_loads(b, b.to_pin(q), b.to_pin(v), b.to_pin(a), wr))
                 for b in (biped, trunk_biped)]
@@ -110,7 +100,8 @@ def _trunk_state(rng: np.random.Generator, random_state: Callable):
 
 
 def test_lumbar_model_matches_whole_body_newton_euler(
-    subject: Subject, trunk_biped: Biped, random_state: Callable, report: Callable,
+    subject: Subject, trunk_biped: Biped, random_state: Callable, random_loads: Callable,
+    report: Callable,
 ) -> None:
     """Random states with the lumbar joint moving, loads on both feet and a seat: all ten
     generalized forces (lumbar torque included) agree with the Newton-Euler oracle.
@@ -121,7 +112,7 @@ def test_lumbar_model_matches_whole_body_newton_euler(
     err = 0.0
     for _ in range(40):
         q, v, a = _trunk_state(rng, random_state)
-        feet, seat = _loads(rng, q)
+        feet, seat = random_loads(rng, q)
         wr = {**{f: _wrench(ld) for f, ld in feet.items()}, "seat": _wrench(seat)}
         tau = b.from_pin_full(rnea_with_loads(b, b.to_pin(q), b.to_pin(v), b.to_pin(a), wr))
         err = max(err, np.abs(generalized_forces(wb, q, v, a, feet, seat) - tau).max())

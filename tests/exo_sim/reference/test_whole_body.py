@@ -24,7 +24,8 @@ def _wrench(load: PlanarLoad) -> np.ndarray:
 
 
 def test_generalized_forces_match_rnea(
-    subject: Subject, rnea: Callable, random_state: Callable, report: Callable,
+    subject: Subject, rnea: Callable, random_state: Callable, random_loads: Callable,
+    report: Callable,
 ) -> None:
     """Random states, a load with a couple on each foot and a seat load on the pelvis: all
     nine generalized forces (pelvis residuals included) agree with RNEA to round-off.
@@ -34,13 +35,7 @@ def test_generalized_forces_match_rnea(
     err = 0.0
     for _ in range(40):
         q, v, a = random_state(rng)
-        feet = {
-            f: PlanarLoad(np.array([rng.normal(0, 150), rng.uniform(0, 900)]),
-                          np.array([rng.normal(0, 0.4), rng.normal(0, 0.05)]), rng.normal(0, 5))
-            for f in ("foot_r", "foot_l")
-        }
-        seat = PlanarLoad(np.array([rng.normal(0, 20), rng.uniform(0, 500)]),
-                          q[:2] + rng.normal(0, 0.05, 2))
+        feet, seat = random_loads(rng, q)
         tau = rnea(q, v, a, {**{f: _wrench(ld) for f, ld in feet.items()}, "seat": _wrench(seat)})
         err = max(err, np.abs(generalized_forces(wb, q, v, a, feet, seat) - tau).max())
     report("whole-body Newton-Euler vs RNEA (9 generalized forces)", err)
