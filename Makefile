@@ -8,7 +8,7 @@ MSGS  := $(wildcard exo_msgs_py/msg/*.msg)
 SETUP_INPUTS := pyproject.toml scripts/bootstrap.sh scripts/build_msgs.sh scripts/constraints.txt \
                 exo_msgs_py/CMakeLists.txt exo_msgs_py/package.xml $(MSGS)
 
-.PHONY: demo test test-fast venv msgs clean lint
+.PHONY: demo test test-fast venv msgs clean lint install wheel-check
 
 demo: $(STAMP)
 	$(VENV)/bin/exo demo
@@ -23,6 +23,17 @@ test-fast: $(STAMP)
 	$(PY) -m pytest -q -m "not slow" --ignore=tests/validation --ignore=tests/exo_ros \
 		--ignore=tests/fuzz
 	$(VENV)/bin/ruff check .
+
+# Put `exo` on PATH: a link to $(VENV)/bin/exo in $(PREFIX)/bin (or `source .venv/bin/activate`).
+PREFIX ?= $(HOME)/.local
+install: $(STAMP)
+	mkdir -p $(PREFIX)/bin
+	ln -sf $(abspath $(VENV))/bin/exo $(PREFIX)/bin/exo
+	@case ":$$PATH:" in *":$(PREFIX)/bin:"*) ;; *) echo "add $(PREFIX)/bin to PATH";; esac
+
+# The wheel with its package data, installed in a clean venv, runs `exo demo`.
+wheel-check: $(STAMP)
+	VENV=$(VENV) scripts/wheel_check.sh
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

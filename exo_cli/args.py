@@ -65,3 +65,32 @@ def lazy(target: str) -> Callable[[argparse.Namespace], int]:
     run.__name__ = name
     run.__qualname__ = target
     return run
+
+
+class HelpFormatter(argparse.HelpFormatter):
+    """Help that shows each option's default, unless it has none worth showing (None, a flag
+    that is off, an empty string) or its help already says it.
+    """
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        default = action.default
+        if (
+            "default" in text
+            or default is None
+            or default is False
+            or default in ("", argparse.SUPPRESS)
+            or not (action.option_strings or action.nargs in (argparse.OPTIONAL, "*"))
+        ):
+            return text
+        return f"{text} (default: %(default)s)"
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    """``argparse.ArgumentParser`` with :class:`HelpFormatter`; its sub-command parsers are of
+    this class too (``add_subparsers`` builds them with the parent's class).
+    """
+
+    def __init__(self, *args: object, **kwargs: object) -> None:
+        kwargs.setdefault("formatter_class", HelpFormatter)
+        super().__init__(*args, **kwargs)  # type: ignore[arg-type]

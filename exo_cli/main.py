@@ -1,4 +1,4 @@
-"""The ``exo`` command: demo, process, synth.
+"""The ``exo`` command line: the parser of every sub-command, and demo, process, synth, urdf.
 
 Building the parser imports no heavy module (Pinocchio, SciPy, rosbags, filterpy, Matplotlib,
 rclpy): each command imports what it needs when it runs, so ``exo --help`` is quick.
@@ -7,6 +7,7 @@ rclpy): each command imports what it needs when it runs, so ``exo --help`` is qu
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import tempfile
 from collections.abc import Sequence
@@ -17,15 +18,15 @@ from exo_batch import cli as batch_cli
 from exo_cli import args as cli_args
 from exo_cli import parsers as cli_parsers
 from exo_cli import seeds_cmd
+from exo_core import resources
 from exo_core.errors import ExoError
 from exo_ros import commands as live_cmd
 
 if TYPE_CHECKING:
     from exo_pipeline.offline import Result
 
-ROOT = Path(__file__).resolve().parents[1]
-DEMO_BAG = ROOT / "bags" / "walk_5kmh"
-DEMO_CONFIG = ROOT / "config" / "demo.yaml"
+DEMO_BAG = resources.demo_bag()
+DEMO_CONFIG = resources.config_file("demo.yaml")
 
 
 def truth_rmse(bag: str | Path, res: Result) -> dict[str, float] | None:
@@ -70,13 +71,14 @@ def cmd_demo(args: argparse.Namespace) -> int:
     """Process the bundled walking bag and compare with its ground truth."""
     if not DEMO_BAG.exists():
         print(
-            f"exo demo: the sample bag {DEMO_BAG} is missing (re-clone the repository)",
+            f"exo demo: the sample bag {DEMO_BAG} is missing (reinstall exo, or re-clone the "
+            "repository)",
             file=sys.stderr,
         )
         return 2
     print(
         f"exo demo: {DEMO_BAG.name} (synthetic 5 km/h treadmill walk, 65 kg, 1.78 m) "
-        f"with {DEMO_CONFIG.relative_to(ROOT)}\n"
+        f"with config/{DEMO_CONFIG.name}\n"
     )
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(args.out) if args.out else Path(tmp) / "demo_out"
@@ -106,6 +108,7 @@ def cmd_process(args: argparse.Namespace) -> int:
 
 def cmd_synth(args: argparse.Namespace) -> int:
     """Write a synthetic trial bag."""
+    from exo_io.progress import StageBar
     from exo_pipeline.sensor_inputs import synth_sensors_from_args
     from exo_sim.sit_to_stand_bag import write_sit_to_stand
     from exo_sim.walk_bag import SynthSettings, write_synthetic
@@ -126,12 +129,15 @@ def cmd_synth(args: argparse.Namespace) -> int:
         joint_states=not args.no_joint_states,
     )
     if args.activity == "sit_to_stand":
-        facts = write_sit_to_stand(args.out, s)
+        with StageBar(not args.quiet) as bar:
+            bar.stage("simulating and writing the sit-to-stand trial")
+            facts = write_sit_to_stand(args.out, s)
         print(f"wrote {args.out}: {facts['frames']} kinematic frames, {facts['plate_samples']} "
               f"samples per plate; seat-off {facts['seat_off']:.2f} s, phases I-III end at "
               f"{facts['I_end']:.3f}, {facts['II_end']:.3f}, {facts['end']:.3f} s")
         return 0
-    facts = write_synthetic(args.out, s)
+    with StageBar(not args.quiet) as bar:
+        facts = write_synthetic(args.out, s, bar)
     print(
         f"wrote {args.out}: {facts['frames']} kinematic frames, {facts['plate_samples']} "
         f"samples per plate, stride {facts['stride_time']:.3f} s"
@@ -153,43 +159,53 @@ def cmd_urdf(args: argparse.Namespace) -> int:
     return 0
 
 
+DESCRIPTION = (
+    "Lower-limb joint states and hip, knee and ankle torques for exoskeletons: offline from "
+    "rosbag2 files, or live as a ROS 2 node suite. Start with 'exo demo'; 'exo COMMAND --help' "
+    "describes each command."
+)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``exo``."""
-    p = argparse.ArgumentParser(prog="exo", description=__doc__.split("\n\n")[0])
-    sub = p.add_subparsers(dest="command", required=True)
-    d = sub.add_parser("demo", help="process the bundled walking bag")
+    p = cli_args.ArgumentParser(prog="exo", description=DESCRIPTION)
+    sub = p.add_subparsers(dest="command", required=True, title="commands", metavar="COMMAND")
+    d = sub.add_parser("demo", help="process the bundled walking bag and compare with its truth")
     d.add_argument("--out", help="keep the output bag here")
     d.add_argument("--quiet", action="store_true", help="no progress bar")
     d.set_defaults(func=cmd_demo)
     pr = sub.add_parser("process", help="offline: bag in, joint states and torques out")
-    pr.add_argument("bag")
-    pr.add_argument("--config", required=True)
+    pr.add_argument("bag", help="input bag folder (mcap or sqlite3)")
+    pr.add_argument("--config", required=True, help="pipeline config YAML (see config/demo.yaml)")
     pr.add_argument("--out", required=True, help="output bag (mcap), must not exist")
-    pr.add_argument("--csv", help="also write CSV files to this directory")
+    pr.add_argument("--csv", metavar="DIR", help="also write CSV files to this directory")
     pr.add_argument("--quiet", action="store_true", help="no progress bar")
     pr.set_defaults(func=cmd_process)
-    sy = sub.add_parser("synth", help="write a synthetic walk with ground truth")
-    sy.add_argument("--out", required=True)
+    sy = sub.add_parser("synth", help="write a synthetic walk or sit-to-stand with ground truth")
+    sy.add_argument("--out", required=True, help="output bag folder, must not exist")
     sy.add_argument("--activity", choices=("walk", "sit_to_stand"), default="walk",
                     help="treadmill walk, or seed 004's rise from a seat (seat plate)")
-    sy.add_argument("--speed", type=float, default=5.0, help="km/h (3-7)")
-    sy.add_argument("--duration", type=cli_args.positive, default=10.0, help="s")
-    sy.add_argument("--mass", type=cli_args.positive, default=65.0)
-    sy.add_argument("--height", type=cli_args.positive, default=1.78)
-    sy.add_argument("--rate", type=cli_args.positive, default=100.0, help="kinematics Hz")
-    sy.add_argument("--plate-rate", type=cli_args.positive, default=1000.0, help="plates Hz")
+    sy.add_argument("--speed", type=float, default=5.0, help="walking speed, km/h (3-7)")
+    sy.add_argument("--duration", type=cli_args.positive, default=10.0, help="trial length, s")
+    sy.add_argument("--mass", type=cli_args.positive, default=65.0, help="subject mass, kg")
+    sy.add_argument("--height", type=cli_args.positive, default=1.78, help="subject height, m")
+    sy.add_argument("--rate", type=cli_args.positive, default=100.0, help="kinematics rate, Hz")
+    sy.add_argument("--plate-rate", type=cli_args.positive, default=1000.0,
+                    help="force-plate rate, Hz")
     sy.add_argument("--noise-deg", type=cli_args.non_negative, default=0.5,
-                    help="joint-angle noise std")
+                    help="joint-angle noise std, deg")
     sy.add_argument("--noise-mm", type=cli_args.non_negative, default=1.0,
-                    help="pelvis position noise std")
+                    help="pelvis position noise std, mm")
     sy.add_argument("--plate-noise", type=cli_args.non_negative, default=0.0,
                     help="plate force noise std, N")
-    sy.add_argument("--seed", type=int, default=0)
-    sy.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap")
+    sy.add_argument("--seed", type=int, default=0, help="random seed (same seed, same bag)")
+    sy.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap",
+                    help="rosbag2 storage format")
+    sy.add_argument("--quiet", action="store_true", help="no progress bar")
     cli_parsers.add_synth_sensor_arguments(sy)
     sy.set_defaults(func=cmd_synth)
     ur = sub.add_parser("urdf", help="the model's URDF (for robot_state_publisher / RViz)")
-    ur.add_argument("--config", required=True)
+    ur.add_argument("--config", required=True, help="pipeline config YAML (the subject)")
     ur.add_argument("--out", help="write to this file instead of stdout")
     ur.set_defaults(func=cmd_urdf)
     live_cmd.add_parsers(sub)
@@ -202,14 +218,29 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _stdout_closed() -> int:
+    """The reader of stdout went away (``exo size ... | head``): stop quietly, as a Unix tool
+    killed by SIGPIPE does (status 141), and send what is still buffered nowhere so that
+    Python's own flush at exit does not complain.
+    """
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+    os.close(devnull)
+    return 128 + 13  # SIGPIPE
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point."""
     args = build_parser().parse_args(argv)
     try:
-        return int(args.func(args))
+        code = int(args.func(args))
+        sys.stdout.flush()
+    except BrokenPipeError:
+        return _stdout_closed()
     except ExoError as exc:  # the input's or the user's; anything else is a bug: traceback
         print(f"exo {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    return code
 
 
 if __name__ == "__main__":

@@ -76,8 +76,8 @@ def add_import_parsers(sub: Any) -> None:
     o.set_defaults(func=cli_args.lazy("exo_cli.import_cmd:cmd_import_opensense"))
     add_io_import_parsers(kinds)
     c = sub.add_parser("calibrate", help="IMU mountings from a standing start and walking")
-    c.add_argument("bag")
-    c.add_argument("--config", required=True)
+    c.add_argument("bag", help="bag with a standing start, then walking")
+    c.add_argument("--config", required=True, help="config whose IMU mountings to calibrate")
     c.add_argument("--out", help="write the calibrated config here (default: in place)")
     c.set_defaults(func=cli_args.lazy("exo_cli.import_cmd:cmd_calibrate"))
 
@@ -100,7 +100,7 @@ def add_io_import_parsers(kinds: Any) -> None:
     o.add_argument("--out", required=True, help="output bag (mcap); config at OUT.yaml")
     o.set_defaults(func=cli_args.lazy("exo_cli.import_files:cmd_import_opensim"))
     c = kinds.add_parser("c3d", help="a C3D file: markers and force plates (types 2, 3, 4)")
-    c.add_argument("file", metavar="FILE.c3d")
+    c.add_argument("file", metavar="FILE.c3d", help="C3D file (markers, analog plates)")
     c.add_argument("--mass", type=cli_args.positive, required=True, help="subject mass, kg")
     c.add_argument("--height", type=cli_args.positive, required=True, help="subject height, m")
     c.add_argument("--lab-axes", default="x,y,z", metavar="AXES",
@@ -142,10 +142,10 @@ def add_bag_parser(sub: Any) -> None:
         "recover",
         help="make a truncated or unindexed bag readable",
         description="Salvage a bag whose mcap file was cut short (a killed recorder) up to its "
-        "last whole chunk, or write the metadata.yaml of a folder that lacks it (as `ros2 "
-        "bag reindex`). Without --out a truncated bag is replaced by the recovered one and "
+        "last whole chunk, or write the metadata.yaml of a folder that lacks it (as 'ros2 "
+        "bag reindex' does). Without --out a truncated bag is replaced by the recovered one and "
         "the original folder is kept as BAG.orig.",
     )
-    r.add_argument("bag", metavar="BAG")
+    r.add_argument("bag", metavar="BAG", help="bag folder to recover")
     r.add_argument("--out", help="write the recovered bag here and leave BAG unchanged")
     r.set_defaults(func=cli_args.lazy("exo_io.bag_recover:cmd_recover"))

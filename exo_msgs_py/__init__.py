@@ -6,9 +6,9 @@ and :func:`exo_msgs_py.typestore.get_typestore` registers the very same files wi
 Nothing here imports rclpy.
 """
 
-from pathlib import Path
+from exo_core.resources import msg_dir
 
-MSG_DIR = Path(__file__).resolve().parent / "msg"
+MSG_DIR = msg_dir()
 """Directory holding the ``exo_msgs`` ``.msg`` definitions."""
 
 ROS_PACKAGE = "exo_msgs"

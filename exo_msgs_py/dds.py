@@ -10,6 +10,7 @@ import os
 import sys
 from pathlib import Path
 
+from exo_core import resources
 from exo_core.errors import ConfigError
 
 PROFILE_ENV = "FASTRTPS_DEFAULT_PROFILES_FILE"
@@ -17,7 +18,7 @@ RANGE_ENV = "ROS_AUTOMATIC_DISCOVERY_RANGE"
 OVERRIDE_ENV = "EXO_FASTDDS_PROFILE"
 """Environment variable that may name another profile file to use instead of the bundled one."""
 
-_BUNDLED = Path(__file__).resolve().parent.parent / "config" / "fastdds_localhost.xml"
+_BUNDLED = resources.config_file("fastdds_localhost.xml")
 SHM_PROFILE = _BUNDLED.with_name("fastdds_localhost_shm.xml")
 """The loopback profile plus shared memory (host-only too): for live runs at high rates."""
 
@@ -27,7 +28,7 @@ class DdsConfigError(ConfigError):
 
 
 def loopback_profile_path() -> Path:
-    """Return the loopback-only Fast DDS profile (``config/fastdds_localhost.xml``).
+    """Return the loopback-only Fast DDS profile (shipped ``config/fastdds_localhost.xml``).
 
     ``$EXO_FASTDDS_PROFILE`` overrides the location.
 
@@ -37,8 +38,8 @@ def loopback_profile_path() -> Path:
     path = Path(os.environ.get(OVERRIDE_ENV) or _BUNDLED).resolve()
     if not path.is_file():
         msg = (
-            f"Fast DDS loopback profile not found at {path}; run from a checkout of the exo "
-            f"repository (editable install) or set {OVERRIDE_ENV}"
+            f"Fast DDS loopback profile not found at {path}; reinstall exo (the profile is "
+            f"package data) or set {OVERRIDE_ENV}"
         )
         raise DdsConfigError(msg)
     return path

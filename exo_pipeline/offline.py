@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import itertools
-import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -11,7 +10,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from tqdm import tqdm
 
 from exo_core.errors import ProcessError
 from exo_core.names import BASE, COORDINATES, JOINTS
@@ -28,6 +26,7 @@ from exo_io.bagio import (
     stamp_fields,
 )
 from exo_io.config import PipelineConfig
+from exo_io.progress import StageBar
 from exo_msgs_py import topics
 from exo_msgs_py.convert import ESTIMATE_FIELDS
 from exo_pipeline import plausibility, wearable_torques
@@ -274,8 +273,12 @@ def estimate_states(
     return ests, notes
 
 
-def process_trial(trial: Trial, cfg: PipelineConfig, show_progress: bool = False) -> Result:
-    """Estimate joint states and torques for every kinematic frame of a loaded trial."""
+def process_trial(
+    trial: Trial, cfg: PipelineConfig, show_progress: bool | StageBar = False
+) -> Result:
+    """Estimate joint states and torques for every kinematic frame of a loaded trial
+    (``show_progress``: a bar of its own, or the stages of the caller's).
+    """
     start = time.perf_counter()
     n = len(trial.upstream) if trial.upstream is not None else len(trial.t)
     if n == 0:
@@ -283,14 +286,13 @@ def process_trial(trial: Trial, cfg: PipelineConfig, show_progress: bool = False
             f"no usable kinematics: {topics.JOINT_STATES_MEASURED} is missing or every sample "
             f"was rejected ({dict(trial.stats.rejected.get(topics.JOINT_STATES_MEASURED, {}))})"
         )
-    bar = None
-    if show_progress:
-        bar = tqdm(total=2 * n, unit="frame", file=sys.stderr, disable=None, leave=False)
+    own = not isinstance(show_progress, StageBar)
+    bar = StageBar(bool(show_progress)) if own else show_progress
+    bar.stage("joint states", n, "frame")
 
     def progress(it: range) -> object:
         for k in it:
-            if bar:
-                bar.update()
+            bar.update()
             yield k
 
     ests, notes = estimate_states(trial, cfg, progress)
@@ -309,14 +311,14 @@ def process_trial(trial: Trial, cfg: PipelineConfig, show_progress: bool = False
     tau = np.empty((len(ests), len(COORDINATES)))
     gated = np.zeros(len(ests), bool)
     loads = []
+    bar.stage("torques", len(ests), "frame")
     for k, est in enumerate(ests):
         out = step(est)
         tau[k] = out.tau
         gated[k] = gate is not None and not gate(est)
         loads.append(out.loads)
-        if bar:
-            bar.update()
-    if bar:
+        bar.update()
+    if own:
         bar.close()
     notes += gate.summary() if gate is not None else []
     for plate, n in step.dynamics.unplaced.items():
@@ -400,23 +402,28 @@ def process_bag(
     show_progress: bool = True,
 ) -> Result:
     """Run the whole offline pipeline on a bag."""
-    start = time.perf_counter()
-    trial = load_trial(bag, cfg)
-    read_seconds = time.perf_counter() - start
-    res = process_trial(trial, cfg, show_progress)
-    res.read_seconds = read_seconds
-    res.gait = gait_outputs(res, cfg.biped())
-    if out is not None:
-        try:
-            with open_writer(out) as w:
-                write_outputs(w, res)
-                wearable_torques.write_uncertainty(w, res)
-                res.sizing = write_result_sizing(w, res)
-                write_gait(w, res.gait)
-        except BagError:
-            raise
-    if csv_dir is not None:
-        write_csv(csv_dir, res)
+    with StageBar(show_progress) as bar:
+        start = time.perf_counter()
+        bar.stage("reading bag")
+        trial = load_trial(bag, cfg)
+        read_seconds = time.perf_counter() - start
+        res = process_trial(trial, cfg, bar)
+        res.read_seconds = read_seconds
+        bar.stage("gait events and phase")
+        res.gait = gait_outputs(res, cfg.biped())
+        if out is not None:
+            bar.stage("writing bag")
+            try:
+                with open_writer(out) as w:
+                    write_outputs(w, res)
+                    wearable_torques.write_uncertainty(w, res)
+                    res.sizing = write_result_sizing(w, res)
+                    write_gait(w, res.gait)
+            except BagError:
+                raise
+        if csv_dir is not None:
+            bar.stage("writing CSV")
+            write_csv(csv_dir, res)
     return res
 
 

@@ -153,7 +153,8 @@ def add_parsers(sub: Any) -> None:
     """Add ``run``, ``play`` and ``record`` to the ``exo`` sub-command parsers."""
     r = sub.add_parser("run", help="the live node suite in one process")
     r.add_argument("--config", required=True, help="pipeline YAML (or ros__parameters file)")
-    r.add_argument("--executor", choices=("events", "single"), default="events")
+    r.add_argument("--executor", choices=("events", "single"), default="events",
+                   help="rclpy executor the nodes share")
     r.add_argument("--duration", type=cli_args.positive, help="stop after this many seconds")
     r.add_argument(
         "--hop",
@@ -178,7 +179,7 @@ def add_parsers(sub: Any) -> None:
     )
     r.set_defaults(func=cmd_run)
     p = sub.add_parser("play", help="publish a bag's topics with their timing")
-    p.add_argument("bag")
+    p.add_argument("bag", help="bag folder to publish (mcap or sqlite3)")
     p.add_argument("--rate", type=cli_args.non_negative, default=1.0,
                    help="speed factor (0: as fast as possible)")
     p.add_argument("--loop", action="store_true", help="repeat, shifting stamps each pass")
@@ -189,11 +190,12 @@ def add_parsers(sub: Any) -> None:
     _common(p)
     p.set_defaults(func=cmd_play)
     rec = sub.add_parser("record", help="record live topics to an mcap bag")
-    rec.add_argument("topics", nargs="+", metavar="TOPIC")
+    rec.add_argument("topics", nargs="+", metavar="TOPIC", help="topics to record")
     rec.add_argument("--out", required=True, help="output bag, must not exist")
     rec.add_argument("--duration", type=cli_args.positive,
                      help="stop after this many seconds")
-    rec.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap")
+    rec.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap",
+                     help="rosbag2 storage format")
     _common(rec)
     rec.set_defaults(func=cmd_record)
 

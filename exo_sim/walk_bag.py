@@ -12,6 +12,7 @@ from exo_core.names import COORDINATES
 from exo_dynamics.anthropometry import make_subject
 from exo_dynamics.model import build_biped
 from exo_io.bagio import BagWriter, open_writer, set_floats
+from exo_io.progress import StageBar
 from exo_msgs_py import topics
 from exo_pipeline.offline import ESTIMATE, JOINT_STATE, TORQUE_NAMES, WRENCH
 from exo_pipeline.sensor_inputs import SynthSensors, synth_sensor_events
@@ -66,8 +67,14 @@ def _plate_wrench(sample: TrialSample, name: str, foot: str) -> tuple[np.ndarray
     return load.force, np.cross(load.cop - origin, load.force)
 
 
-def write_synthetic(out: str | Path, s: SynthSettings) -> dict[str, float]:
-    """Write the trial; returns a few facts about it (frames, samples, stride time)."""
+def write_synthetic(
+    out: str | Path, s: SynthSettings, progress: StageBar | None = None
+) -> dict[str, float]:
+    """Write the trial; returns a few facts about it (frames, samples, stride time).
+    ``progress`` shows the simulation and the writing, frame by frame.
+    """
+    bar = progress or StageBar(enabled=False)
+    bar.stage("simulating")
     rng = np.random.default_rng(s.seed)
     subject = make_subject(s.mass, s.height)
     biped = build_biped(subject)
@@ -81,6 +88,7 @@ def write_synthetic(out: str | Path, s: SynthSettings) -> dict[str, float]:
     scale = np.array([s.noise_mm * 1e-3] * 2 + [np.deg2rad(s.noise_deg)] * 7)
     with open_writer(out, s.storage) as w:
         extra = list(synth_sensor_events(w, s.sensors, subject, biped, kin, s.duration, s.seed))
+        bar.stage("writing bag", len(truth), "frame")
         e = 0  # next IMU / marker message, merged in time order too
         j = 0  # next plate sample; plates and kinematics are written in time order
         for smp in truth:
@@ -91,6 +99,7 @@ def write_synthetic(out: str | Path, s: SynthSettings) -> dict[str, float]:
                 extra[e][1]()
                 e += 1
             _write_kinematics(w, smp, s, rng, scale)
+            bar.update()
         for smp in plates[j:]:
             _write_plates(w, smp, s, rng)
         for _, write in extra[e:]:

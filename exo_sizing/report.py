@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from exo_core import resources
 from exo_core.names import COORDINATES, FOOT_OF_LEG, JOINTS
 from exo_io.bagio import BagWriter, set_floats
 from exo_msgs_py import topics
@@ -29,7 +30,7 @@ from exo_sizing.actuator_sizing import (
 )
 
 SIZING_MSG = topics.SIZING_MSG
-DEFAULT_ACTUATORS = Path(__file__).resolve().parents[1] / "config" / "actuators.yaml"
+DEFAULT_ACTUATORS = resources.config_file("actuators.yaml")
 FEET = FOOT_OF_LEG
 
 

@@ -1,51 +1,25 @@
-"""Session-wide test set-up: loopback-only DDS and a random ROS domain.
-
-This runs at import, before any test module can import rclpy: Fast DDS reads its profile once,
-when the first participant of the process is created.
+"""Session-wide test set-up comes from exo's own pytest plugin (``exo_ros.pytest_plugin``,
+entry point ``exo``): loopback-only DDS and a random ROS domain, configured before any test
+module can import rclpy. This file only keeps the fixture names the tests use.
 """
 
-import os
-import random
-import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from typing import Any
 
 import pytest
 
-from exo_msgs_py.dds import configure_loopback
-
-PROFILE = configure_loopback()
-# A random domain per session keeps concurrent test runs on one machine apart.
-# EXO_TEST_DOMAIN_ID pins it (e.g. to reproduce a run).
-DOMAIN_ID = int(os.environ.get("EXO_TEST_DOMAIN_ID") or random.SystemRandom().randint(0, 100))
-os.environ["ROS_DOMAIN_ID"] = str(DOMAIN_ID)
-
-
-def pytest_report_header() -> list[str]:
-    return [f"ROS_DOMAIN_ID={DOMAIN_ID}, Fast DDS profile {PROFILE}"]
+from exo_ros import pytest_plugin
 
 
 @pytest.fixture
-def rclpy_context() -> Iterator[Any]:
-    """An initialised rclpy Context of its own, shut down after the test."""
-    import rclpy
-    from rclpy.context import Context
-
-    context = Context()
-    rclpy.init(context=context)
-    try:
-        yield context
-    finally:
-        if context.ok():
-            rclpy.shutdown(context=context)
+def rclpy_context(exo_ros_context: Any) -> Any:
+    """The plugin's ``exo_ros_context``: an initialised rclpy Context of its own."""
+    return exo_ros_context
 
 
 def spin_until(executor: Any, done: Callable[[], bool], timeout: float = 5.0) -> bool:
-    """Spin ``executor`` with ``spin_once`` until ``done()`` or ``timeout`` s; return ``done()``."""
-    deadline = time.monotonic() + timeout
-    while not done() and time.monotonic() < deadline:
-        executor.spin_once(timeout_sec=0.02)
-    return done()
+    """:func:`exo_ros.pytest_plugin.spin_until` with this suite's 5 s default."""
+    return pytest_plugin.spin_until(executor, done, timeout, poll=0.02)
 
 
 @pytest.fixture
