@@ -26,7 +26,7 @@ class StageBar:
         self.stages: list[str] = []
         if not enabled:
             return
-        self._bar = tqdm(total=None, file=file or sys.stderr, leave=False,
+        self._bar = tqdm(total=None, file=file or sys.stderr, leave=False, desc="starting",
                          disable=False if force else None, dynamic_ncols=True)
         if self._bar.disable:
             self._bar = None
@@ -46,8 +46,10 @@ class StageBar:
         if self._bar is None:
             return
         with self._bar.get_lock():
+            self._bar.refresh()  # the stage before as it ended (its last count drawn)
             self._bar.unit = unit
-            self._bar.reset(total=total)
+            self._bar.reset()
+            self._bar.total = total
             self._bar.set_description(name, refresh=True)
 
     def update(self, n: int = 1) -> None:
@@ -60,6 +62,7 @@ class StageBar:
         if self._bar is not None:
             self._done.set()
             self._ticker.join()
+            self._bar.refresh()  # the last stage as it ended
             self._bar.close()
             self._bar = None
 

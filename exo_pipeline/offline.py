@@ -399,10 +399,14 @@ def process_bag(
     cfg: PipelineConfig,
     out: str | Path | None = None,
     csv_dir: str | Path | None = None,
-    show_progress: bool = True,
+    show_progress: bool | StageBar = True,
 ) -> Result:
-    """Run the whole offline pipeline on a bag."""
-    with StageBar(show_progress) as bar:
+    """Run the whole offline pipeline on a bag; ``show_progress``: one bar on stderr over
+    every stage (reading, estimating, writing), or the caller's :class:`StageBar`.
+    """
+    own = not isinstance(show_progress, StageBar)
+    bar = StageBar(bool(show_progress)) if own else show_progress
+    try:
         start = time.perf_counter()
         bar.stage("reading bag")
         trial = load_trial(bag, cfg)
@@ -424,6 +428,9 @@ def process_bag(
         if csv_dir is not None:
             bar.stage("writing CSV")
             write_csv(csv_dir, res)
+    finally:
+        if own:
+            bar.close()
     return res
 
 
