@@ -103,6 +103,11 @@ def hook(event, args):
         if not any(p.is_relative_to(a) for a in allowed):
             raise RuntimeError(f"opened outside the repository: {{p}}")
 sys.addaudithook(hook)
+try:  # the hook works: a file beside the checkout is refused
+    open({str(ROOT.parent / "shared" / "DESIGN.md")!r})
+    sys.exit(3)
+except RuntimeError:
+    pass
 sys.argv = ["opensim_subject01.py"]
 runpy.run_path({str(ROOT / "examples" / "opensim_subject01.py")!r}, run_name="__main__")
 """
