@@ -116,3 +116,16 @@ runpy.run_path({str(ROOT / "examples" / "opensim_subject01.py")!r}, run_name="__
     assert run.returncode == 0, run.stderr[-3000:]
     assert "hip" in run.stdout
     assert "RMS N m" in run.stdout
+
+
+def test_make_install_puts_exo_on_path(tmp_path):
+    venv = Path(sys.prefix)
+    stamp = venv / ".exo-stamp"
+    subprocess.run(
+        ["make", "-s", "-o", str(stamp), "install", f"PREFIX={tmp_path}", f"VENV={venv}"],
+        check=True, cwd=ROOT, capture_output=True, text=True, timeout=60,
+    )
+    env = {"PATH": f"{tmp_path / 'bin'}:/usr/bin:/bin", "HOME": str(tmp_path)}
+    run = subprocess.run(["exo", "--help"], check=True, capture_output=True, text=True,
+                         env=env, cwd=tmp_path, timeout=60)
+    assert "commands:" in run.stdout
