@@ -1,6 +1,6 @@
 """Per-frame (causal) gait and sizing steps of the live nodes (no rclpy here).
 
-The offline pipeline (:mod:`exo_pipeline.gait_outputs`, :mod:`exo_sizing.report`)
+The offline pipeline (:mod:`exo_pipeline.gait_outputs`, :mod:`exo_pipeline.sizing_outputs`)
 sees a whole trial; these classes take one inverse-dynamics frame at a time (time,
 coordinates, velocities, accelerations, torques, foot loads) and call the same detectors of
 :mod:`exo_sensors` in the same order, so that replaying the offline frames through them gives
@@ -38,13 +38,9 @@ from exo_pipeline.gait_outputs import KinematicEventStep
 from exo_sensors import gait_events as ge
 from exo_sensors import gait_phase as gp
 from exo_sensors import sit_to_stand as ss
-from exo_sizing.actuator_sizing import (
-    JointStats,
-    SizingError,
-    SizingResult,
-    SizingSettings,
-    size_actuators,
-)
+from exo_sizing.catalogue import SizingError, SizingSettings
+from exo_sizing.selection import SizingResult, size_actuators
+from exo_sizing.statistics import JointStats
 from exo_sizing.streaming import (
     DemandChunk,
     StatsChunk,
@@ -287,7 +283,7 @@ def sizing_fields(res: SizingResult) -> dict[str, Any]:
     """
     from types import SimpleNamespace
 
-    from exo_sizing.report import fill_message
+    from exo_pipeline.sizing_outputs import fill_message
 
     return dict(vars(fill_message(SimpleNamespace(), res)))
 
