@@ -286,8 +286,8 @@ def process_trial(
             f"no usable kinematics: {topics.JOINT_STATES_MEASURED} is missing or every sample "
             f"was rejected ({dict(trial.stats.rejected.get(topics.JOINT_STATES_MEASURED, {}))})"
         )
-    own = not isinstance(show_progress, StageBar)
-    bar = StageBar(bool(show_progress)) if own else show_progress
+    bar = show_progress if isinstance(show_progress, StageBar) else StageBar(show_progress)
+    own = bar is not show_progress
     bar.stage("joint states", n, "frame")
 
     def progress(it: range) -> object:
@@ -404,8 +404,8 @@ def process_bag(
     """Run the whole offline pipeline on a bag; ``show_progress``: one bar on stderr over
     every stage (reading, estimating, writing), or the caller's :class:`StageBar`.
     """
-    own = not isinstance(show_progress, StageBar)
-    bar = StageBar(bool(show_progress)) if own else show_progress
+    bar = show_progress if isinstance(show_progress, StageBar) else StageBar(show_progress)
+    own = bar is not show_progress
     try:
         start = time.perf_counter()
         bar.stage("reading bag")

@@ -136,9 +136,11 @@ def lockstep(executor: Any, player: Any, messages: Iterable[Any],
         before = node.stats.received[m.topic]
         player.publish(m)
         n += 1
-        if not spin_until(
-            executor, lambda node=node, m=m, b=before: node.stats.received[m.topic] > b, timeout
-        ):
+
+        def arrived(node: Any = node, topic: str = m.topic, before: int = before) -> bool:
+            return bool(node.stats.received[topic] > before)
+
+        if not spin_until(executor, arrived, timeout):
             raise AssertionError(f"{m.topic} message {n} never arrived")
     return n
 
