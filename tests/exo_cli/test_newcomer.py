@@ -27,6 +27,7 @@ def _clean(stderr: str) -> None:
         assert word not in stderr, stderr
 
 
+@pytest.mark.slow  # a whole exo size / exo process run
 def test_size_into_head_ends_quietly():
     run = subprocess.run(
         ["bash", "-c", 'set -o pipefail; "$@" 2>err.txt | head -1; echo "status ${PIPESTATUS[0]}"',
@@ -42,6 +43,7 @@ def test_size_into_head_ends_quietly():
     _clean(err)
 
 
+@pytest.mark.slow  # a whole exo size / exo process run
 def test_reader_gone_before_output_is_status_141_without_traceback():
     # the reader closes before exo writes a byte: every write fails with EPIPE
     proc = subprocess.Popen(SIZE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -51,6 +53,7 @@ def test_reader_gone_before_output_is_status_141_without_traceback():
     _clean(err)
 
 
+@pytest.mark.slow  # a whole exo size / exo process run
 def test_process_progress_covers_reading_and_writing(tmp_path):
     buf = io.StringIO()
     bar = StageBar(file=buf, force=True)
