@@ -270,6 +270,23 @@ def _lump(parts: list[tuple[float, np.ndarray, np.ndarray]]) -> tuple[float, np.
     return mass, com, inertia
 
 
+def _check_masses(model: OsimModel, hat: set[str]) -> float:
+    """The model's total mass, once every body with mass is in the HAT or a leg and the
+    legs weigh the same (the planar model has two equal legs); refused otherwise.
+    """
+    lost = sorted(n for n, x in model.bodies.items()
+                  if x.mass > 0 and n not in hat and not _leg(n))
+    if lost:
+        raise OsimError(f"{model.name}: bodies {lost} are neither legs nor joined to the "
+                        "pelvis through non-leg bodies; their mass would be lost")
+    side = {s: sum(x.mass for n, x in model.bodies.items() if _leg(n) and n.endswith(s))
+            for s in ("_r", "_l")}
+    if not np.isclose(side["_r"], side["_l"], rtol=1e-6, atol=1e-9):
+        raise OsimError(f"{model.name}: the right leg weighs {side['_r']:.6g} kg and the "
+                        f"left {side['_l']:.6g} kg; the planar model has two equal legs")
+    return float(sum(x.mass for x in model.bodies.values()))
+
+
 def _no_tilt(joint: Joint) -> None:
     """The child body's frame must be aligned with the parent's at the zero pose (offset
     frames turned alike, as for Gait2392's oblique ankle axis, are fine).
@@ -305,8 +322,19 @@ def _rot2(a: float) -> np.ndarray:
 
 
 def _knee_axes(knee: Joint) -> tuple[Axis | None, Axis | None, str]:
-    """The knee's X and Y translation axes and its flexion coordinate."""
+    """The knee's X and Y translation axes and its flexion coordinate. The flexion must be
+    the coordinate itself about the femur's Z axis; rotations about X or Y coupled to it
+    (Rajagopal) are out of the sagittal plane and dropped.
+    """
     coord = knee.coordinates[0] if knee.coordinates else ""
+    flex = [a for a in knee.axes if a.kind == "rotation" and a.coordinate == coord
+            and abs(a.axis[2]) > 0.99]
+    if knee.kind == "CustomJoint" and coord and (
+            len(flex) != 1 or flex[0].function[0] != "linear"
+            or not np.allclose(np.sign(flex[0].axis[2]) * np.asarray(flex[0].function[1]),
+                               (1.0, 0.0))):
+        raise OsimError(f"joint {knee.name}: the flexion {coord!r} is not a rotation about "
+                        "the femur's Z axis equal to the coordinate (LinearFunction 1 0)")
     tx = next((a for a in knee.axes if a.kind == "translation" and abs(a.axis[0]) > 0.99), None)
     ty = next((a for a in knee.axes if a.kind == "translation" and abs(a.axis[1]) > 0.99), None)
     if np.any(np.abs(knee.parent_offset[1]) > 1e-6):
@@ -389,7 +417,7 @@ def osim_subject(model: OsimModel, lumbar: float = 0.0, height: float | None = N
     patella = b.get("patella_r")
     if patella is not None and patella.mass > 0:  # carried by the shank (Rajagopal)
         overrides["shank"]["mass"] += patella.mass
-    total = sum(x.mass for x in b.values())
+    total = _check_masses(model, set(poses))
     if height is None:
         height = float(np.clip((thigh_len + shank_len - sole_z) / HIP_HEIGHT_FRACTION, 0.8, 2.5))
     subject = make_subject(total, height, "winter", overrides)
