@@ -327,6 +327,10 @@ def _knee_axes(knee: Joint) -> tuple[Axis | None, Axis | None, str]:
     (Rajagopal) are out of the sagittal plane and dropped.
     """
     coord = knee.coordinates[0] if knee.coordinates else ""
+    if np.any(np.abs(knee.parent_offset[1]) > 1e-6):
+        raise OsimError(f"joint {knee.name}: its frames are rotated against the femur's (as "
+                        "in Rajagopal's walker knee, flexing about the turned frame's X); "
+                        "the knee is read in the femur frame only, flexing about its Z")
     flex = [a for a in knee.axes if a.kind == "rotation" and a.coordinate == coord
             and abs(a.axis[2]) > 0.99]
     if knee.kind == "CustomJoint" and coord and (
@@ -337,9 +341,6 @@ def _knee_axes(knee: Joint) -> tuple[Axis | None, Axis | None, str]:
                         "the femur's Z axis equal to the coordinate (LinearFunction 1 0)")
     tx = next((a for a in knee.axes if a.kind == "translation" and abs(a.axis[0]) > 0.99), None)
     ty = next((a for a in knee.axes if a.kind == "translation" and abs(a.axis[1]) > 0.99), None)
-    if np.any(np.abs(knee.parent_offset[1]) > 1e-6):
-        raise OsimError(f"joint {knee.name}: its frames are rotated against the femur's; "
-                        "the knee path is read in the femur frame only")
     if knee.kind not in ("CustomJoint", "PinJoint") or not coord:
         raise OsimError(f"joint {knee.name}: a knee must be a CustomJoint or PinJoint with a "
                         "flexion coordinate")

@@ -206,3 +206,11 @@ def test_refusals(tmp_path: Path) -> None:
         f'</axis>{LIN}', '<TransformAxis name="rotation1"><coordinates>knee_angle_r'
         '</coordinates><axis>0 0 1</axis><LinearFunction name="function"><coefficients> 0.5 0'
         '</coefficients></LinearFunction>'), "flexion 'knee_angle_r' is not a rotation")
+    # Rajagopal's walker knee: both knee offset frames turned alike (the chain is aligned at
+    # zero), flexion about the turned frame's X (orientation as in Rajagopal2015 4.x).
+    text = _model(False)
+    i = text.index('<CustomJoint name="knee_r">')
+    j = text.index('<CustomJoint name="ankle_r">')
+    knee = text[i:j].replace("<orientation>0 0 0</orientation>",
+                             "<orientation>-1.64157 1.44618 1.5708</orientation>")
+    refused(text[:i] + knee + text[j:], "knee_r: its frames are rotated against the femur's")
