@@ -182,6 +182,26 @@ def decode_joint_state(raw: bytes) -> tuple[int, int, tuple[str, ...], np.ndarra
         raise CdrError(f"truncated or corrupt JointState: {exc}") from None
 
 
+_WRENCH_HEAD = struct.Struct("<iII")  # after the encapsulation: stamp, frame_id length
+_WRENCH = struct.Struct("<6d")
+
+
+def decode_wrench(raw: bytes) -> tuple[float, tuple[float, ...]]:
+    """(stamp s, (force, moment) as 6 floats) of a little-endian CDR
+    ``geometry_msgs/WrenchStamped``; :class:`CdrError` for anything else (the caller may
+    then let rclpy decode it).
+    """
+    if len(raw) < 16 or raw[1] != 1:
+        raise CdrError("not a little-endian CDR message")
+    try:
+        sec, nsec, n = _WRENCH_HEAD.unpack_from(raw, 4)
+        off = 16 + n  # 4 encapsulation + 8 stamp + 4 length + n (frame_id with its NUL)
+        off += -(off - 4) % 8  # float64 alignment, relative to the CDR body
+        return (sec * 1_000_000_000 + nsec) * 1e-9, _WRENCH.unpack_from(raw, off)
+    except struct.error as exc:
+        raise CdrError(f"truncated or corrupt WrenchStamped: {exc}") from None
+
+
 _last_names: tuple[bytes, tuple[str, ...]] = (b"", ())  # a stream repeats its names
 
 

@@ -1,8 +1,10 @@
 """Gait events, gait phase and sit-to-stand phases of a processed trial, as bag messages.
 
-From a :class:`exo_pipeline.offline.Result`: plate events from the per-frame ground loads
-(when there are any), foot-kinematics events from the estimated coordinates (always), the
-phase from the plate events (else the kinematic ones) with hindsight, and, when no walking
+From a :class:`exo_pipeline.offline.Result`: the streaming event stage of the live node
+(:class:`exo_pipeline.gait_step.GaitEventStep`: plate events from the per-frame ground loads,
+foot-kinematics events from the estimated coordinates), then a hindsight pass over its
+output: plate events refined to the noise floor, the phase from the plate events (else the
+kinematic ones) with known toe off, and, when no walking
 cycle is found but the centre of mass rises, the sit-to-stand phases. Written to
 ``/exo/gait_events`` (one message per event, stamped when it was detected) and
 ``/exo/gait_phase`` (one per kinematic frame).
@@ -21,6 +23,13 @@ from exo_core.names import FOOT_OF_LEG
 from exo_dynamics.model import Biped
 from exo_msgs_py import topics
 from exo_msgs_py.convert import fill_stamp, sec_to_ns
+from exo_pipeline.gait_step import (  # noqa: F401  (KinematicEventStep, kinematic_events: re-exported)
+    GaitEventStep,
+    KinematicEventStep,
+    foot_fz,
+    frame_loads,
+    kinematic_events,
+)
 from exo_sensors import gait_events as ge
 from exo_sensors import gait_phase as gp
 from exo_sensors import sit_to_stand as ss
@@ -28,7 +37,6 @@ from exo_sensors import sit_to_stand as ss
 GAIT_EVENT = topics.GAIT_EVENT_MSG
 GAIT_PHASE = topics.GAIT_PHASE_MSG
 _FOOT = FOOT_OF_LEG
-_SIDE = {"right": ("r", "l", 3), "left": ("l", "r", 6)}
 
 
 @dataclass
@@ -80,16 +88,22 @@ def gait_outputs(res: Any, biped: Biped) -> GaitOutputs:
     out = GaitOutputs(t)
     if t.size < 3:
         return out
+    # The streaming event stage (as live), then the hindsight pass over its output.
+    stream = GaitEventStep(biped)
+    causal: dict[str, list[ge.GaitEvent]] = {leg: [] for leg in ge.LEGS}
+    kin: list[ge.GaitEvent] = []
+    for k in range(t.size):
+        p, kk = stream.step(float(t[k]), q[k], frame_loads(res, k))
+        for e in p:
+            causal[e.leg].append(e)
+        kin += kk
     plate: list[ge.GaitEvent] = []
     always_loaded = bool(res.loads and any(res.loads))
     if res.loads and any(res.loads):
         for leg in ge.LEGS:
-            fz = np.array(
-                [ld[_FOOT[leg]].force[2] if _FOOT[leg] in ld else 0.0 for ld in res.loads]
-            )
-            plate += ge.refine_plate_events(t, fz, ge.detect_plate_events(t, fz, leg))
+            fz = np.array([foot_fz(ld, leg) for ld in res.loads])
+            plate += ge.refine_plate_events(t, fz, causal[leg])
             always_loaded &= bool(np.all(fz > 0.0))
-    kin = kinematic_events(biped, t, q)
     out.events = sorted(plate + kin, key=lambda e: e.detected)
     # Plates that carry both feet all along (standing, sit-to-stand) rule out steps: the
     # kinematic detector's events are then noise.
@@ -115,44 +129,6 @@ def gait_outputs(res: Any, biped: Biped) -> GaitOutputs:
         e for e in out.events if out.activity == "walking" or e.source != ge.SOURCE_KINEMATICS
     ]
     return out
-
-
-@dataclass
-class KinematicEventStep:
-    """Foot-kinematics gait events of both legs, one frame at a time (offline and live)."""
-
-    biped: Biped
-    detectors: dict[str, ge.FootKinematicsDetector] = field(
-        default_factory=lambda: {leg: ge.FootKinematicsDetector(leg) for leg in ge.LEGS}
-    )
-
-    def step(self, t: float, q: np.ndarray) -> list[ge.GaitEvent]:
-        """Feed one frame (``COORDINATES`` order); the events it confirms."""
-        b = self.biped
-        model, data, place = b.model, b.data, pin.updateFramePlacement
-        pin.forwardKinematics(model, data, b.to_pin(q))  # then only the six foot frames
-        x = {name: place(model, data, fid).translation[0] for name, fid in b.frame.items()}
-        out: list[ge.GaitEvent] = []
-        for leg, det in self.detectors.items():
-            me, other, hip = _SIDE[leg]
-            shank = q[2] + q[hip] - q[hip + 1]
-            out += det.step(
-                t,
-                x[f"heel_{me}"],
-                x[f"toe_{me}"],
-                q[0],
-                x[f"sole_{me}"],
-                x[f"sole_{other}"],
-                shank,
-                shank + q[hip + 2],
-            )
-        return out
-
-
-def kinematic_events(biped: Biped, t: np.ndarray, q: np.ndarray) -> list[ge.GaitEvent]:
-    """Foot-kinematics gait events (heel strike, toe off, ...) of both legs, causally."""
-    step = KinematicEventStep(biped)
-    return [e for i in range(t.size) for e in step.step(float(t[i]), q[i])]
 
 
 def write_gait(w: Any, g: GaitOutputs) -> None:

@@ -1,10 +1,12 @@
-"""Per-frame (causal) gait and sizing steps of the live nodes (no rclpy here).
+"""The streaming sizing stage (no rclpy here), and the gait stage's names
+(:mod:`exo_pipeline.gait_step`) for the live nodes.
 
 The offline pipeline (:mod:`exo_pipeline.gait_outputs`, :mod:`exo_sizing.report`)
-sees a whole trial; these classes take one inverse-dynamics frame at a time (time,
+sees a whole trial; the steps take one inverse-dynamics frame at a time (time,
 coordinates, velocities, accelerations, torques, foot loads) and call the same detectors of
 :mod:`exo_sensors` in the same order, so that replaying the offline frames through them gives
-the offline *causal* variant:
+the offline *causal* variant (:func:`exo_pipeline.gait_step.replay_gait`,
+:func:`replay_sizing` run them over a processed trial):
 
 * events: ``PlateContactDetector`` (unrefined: the offline refinement of plate events walks
   forward in time for toe off and uses the whole record's noise floor) and
@@ -30,14 +32,10 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import pinocchio as pin
 
-from exo_core.names import COORDINATES, FOOT_OF_LEG, JOINTS
-from exo_dynamics.model import Biped
-from exo_pipeline.gait_outputs import KinematicEventStep
+from exo_core.names import COORDINATES, JOINTS
+from exo_pipeline.gait_step import FOOT, GaitFrame, GaitStep, foot_fz  # noqa: F401
 from exo_sensors import gait_events as ge
-from exo_sensors import gait_phase as gp
-from exo_sensors import sit_to_stand as ss
 from exo_sizing.actuator_sizing import (
     JointStats,
     SizingError,
@@ -54,91 +52,7 @@ from exo_sizing.streaming import (
     whole_stats,
 )
 
-FOOT = FOOT_OF_LEG
 _JOINT_IDX = [COORDINATES.index(j) for j in JOINTS]
-
-
-def foot_fz(loads: Mapping[str, Any], leg: str) -> float:
-    """Vertical ground force on ``leg``'s foot (N; 0 when no plate loads it)."""
-    ld = loads.get(FOOT[leg])
-    return float(ld.force[2]) if ld is not None else 0.0
-
-
-@dataclass
-class GaitFrame:
-    """What one frame gives the gait topics."""
-
-    t: float
-    events: list[ge.GaitEvent]
-    phases: dict[str, gp.LegPhase]
-    activity: str
-    activity_phase: str
-    activity_fraction: float
-    cadence: float
-
-
-@dataclass
-class GaitStep:
-    """Causal gait events, phase and activity, one frame at a time."""
-
-    biped: Biped
-    use_plates: bool  # phase from plate events (else from foot kinematics)
-    plate: dict[str, ge.PlateContactDetector] = field(
-        default_factory=lambda: {leg: ge.PlateContactDetector(leg) for leg in ge.LEGS}
-    )
-    kin: KinematicEventStep = field(init=False)
-    phase: gp.GaitPhaseEstimator = field(default_factory=gp.GaitPhaseEstimator)
-    sts: ss.SitToStandDetector = field(default_factory=ss.SitToStandDetector)
-    strikes: dict[str, int] = field(default_factory=lambda: dict.fromkeys(ge.LEGS, 0))
-    walking: bool = False
-    stepped: bool = False  # a toe off in the phase source: not a sit-to-stand
-    sts_z0: float = np.inf  # COM height at the detected start of a rise
-    frames: int = 0
-    _cadence: float | None = None  # of the strides so far (recomputed after events)
-
-    def __post_init__(self) -> None:
-        self.kin = KinematicEventStep(self.biped)
-
-    @property
-    def source(self) -> str:
-        """The events the phase follows."""
-        return ge.SOURCE_FORCEPLATE if self.use_plates else ge.SOURCE_KINEMATICS
-
-    def step(self, t: float, q: np.ndarray, qd: np.ndarray, loads: Mapping[str, Any]) -> GaitFrame:
-        """Feed one frame (``COORDINATES`` order, ``loads``: foot -> GroundLoad)."""
-        self.frames += 1
-        plate: list[ge.GaitEvent] = []
-        for leg, det in self.plate.items():
-            plate += det.step(t, foot_fz(loads, leg))
-        kin = self.kin.step(t, q)
-        for e in plate if self.use_plates else kin:
-            self.phase.add(e)
-            if e.event == ge.HEEL_STRIKE:
-                self.strikes[e.leg] += 1
-            self.stepped = self.stepped or e.event == ge.TOE_OFF
-        self.walking = self.walking or min(self.strikes.values()) >= 2
-        phases = {leg: self.phase.at(t, leg) for leg in ge.LEGS}
-        activity, a_phase, a_frac = ss.UNKNOWN, "", 0.0
-        if self.walking:
-            activity, a_phase = "walking", "walking"
-        else:
-            pq, pv = self.biped.to_pin(q), self.biped.to_pin(qd)
-            pin.centerOfMass(self.biped.model, self.biped.data, pq, pv)
-            v, z = self.biped.data.vcom[0], float(self.biped.data.com[0][2])
-            for name, _ in self.sts.step(t, float(v[0]), float(v[2]), z):
-                if name == "start":
-                    self.sts_z0 = z
-            state = self.sts.phase()
-            rose = z - self.sts_z0 >= 0.5 * self.sts.rise_min  # walking: a few cm at most
-            if not self.stepped and rose and (state in ss.PHASES or state == ss.STANDING):
-                activity, a_phase = "sit_to_stand", state
-                a_frac = 1.0 if state == ss.STANDING else 0.0
-        events = plate + kin
-        if plate and kin:
-            events.sort(key=lambda e: e.detected)
-        if events or self._cadence is None:  # the strides change only with an event
-            self._cadence = self.phase.cadence()
-        return GaitFrame(t, events, phases, activity, a_phase, a_frac, self._cadence)
 
 
 def _split(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -279,6 +193,28 @@ class SizingStep:
             selections=dict(zip(JOINTS, picks, strict=True)), cycle_cache=self.cycle_cache,
             whole=whole,
         )  # fmt: skip
+
+
+def replay_sizing(
+    res: Any, settings: SizingSettings, history: float = 120.0, final: bool = True
+) -> list[tuple[float | None, SizingResult]]:
+    """The streaming sizing stage over a processed trial's frames (``exo_pipeline.offline.
+    Result``): (stride end, sizing) after each completed right stride and, with ``final``,
+    (None, sizing of every frame kept), what the live sizing node publishes for them.
+    """
+    from exo_pipeline.gait_step import frame_loads
+
+    step = SizingStep(settings, history)
+    out: list[tuple[float | None, SizingResult]] = []
+    for k, e in enumerate(res.estimates):
+        loads = frame_loads(res, k)
+        fz = {leg: foot_fz(loads, leg) for leg in ge.LEGS}
+        done = step.step(e.t, res.tau[k], e.qd, e.qdd, fz)
+        if done is not None:
+            out.append(done)
+    if final:
+        out.append((None, step.size()))
+    return out
 
 
 def sizing_fields(res: SizingResult) -> dict[str, Any]:

@@ -43,6 +43,7 @@ from exo_pipeline.steps import (
     TorqueStep,
     gate_applies,
     plate_buffers,
+    upstream_estimate,
 )
 from exo_sensors.joint_filter import Estimate, butterworth_states
 from exo_sizing.report import write_result_sizing
@@ -131,7 +132,7 @@ def load_trial(bag: str | Path, cfg: PipelineConfig) -> Trial:
                     z_parts.append(z[None, :])
         elif upstream is not None and topic == cfg.kinematics_topic:
             for m in rt.messages():
-                est = _upstream_estimate(m.msg, m.stamp, guard, stats, topic)
+                est = upstream_estimate(m.msg, m.stamp, guard, stats, topic)
                 if est is not None:
                     upstream.append(est)
         elif msgtype == WRENCH and (plate := topics.forceplate_of_topic(topic)) is not None:
@@ -185,7 +186,7 @@ def _load_sensor_trial(
         if sensors.accept(m):
             continue
         if upstream is not None and m.topic == cfg.kinematics_topic:
-            est = _upstream_estimate(m.msg, m.stamp, guard, stats, m.topic)
+            est = upstream_estimate(m.msg, m.stamp, guard, stats, m.topic)
             if est is not None:
                 upstream.append(est)
         elif m.msgtype == WRENCH and (plate := topics.forceplate_of_topic(m.topic)) is not None:
@@ -204,28 +205,6 @@ def _load_sensor_trial(
     t_s, z_s, imu_trial = sensors.finish(cfg.biped())
     jumps = sensors.markers.restarts if sensors.markers is not None else {}
     return Trial(t_s, z_s, upstream, plates, stats, ignored, imu_trial, restarts=jumps)
-
-
-def _upstream_estimate(
-    msg: object, t: float, guard: StampGuard, stats: InputStats, topic: str
-) -> Estimate | None:
-    stats.received[topic] += 1
-    names = list(msg.name)  # type: ignore[attr-defined]
-    try:
-        idx = [names.index(c) for c in COORDINATES]
-    except ValueError:
-        stats.reject(topic, "estimate lacks a coordinate")
-        return None
-    arrays = [np.asarray(getattr(msg, f))[idx] for f in ESTIMATE_FIELDS]
-    if not np.all(np.isfinite(arrays[:3])):
-        stats.reject(topic, "non-finite estimate")
-        return None
-    reason = guard.check(t)
-    if reason:
-        stats.reject(topic, reason)
-        return None
-    stats.used[topic] += 1
-    return Estimate(t, *arrays)
 
 
 def estimate_states(

@@ -20,6 +20,7 @@ from exo_core.names import COORDINATES
 from exo_dynamics.inverse_dynamics import InverseDynamics, TorqueResult
 from exo_dynamics.model import Biped
 from exo_msgs_py import topics
+from exo_msgs_py.convert import ESTIMATE_FIELDS
 from exo_sensors.imu_model import GRAVITY
 from exo_sensors.joint_filter import (
     START_ACC_VAR,
@@ -575,3 +576,28 @@ class TorqueStep:
 def new_estimator(settings: object, keep_history: bool = False) -> KalmanBank:
     """The joint-state Kalman bank over ``COORDINATES``."""
     return KalmanBank(COORDINATES, settings, measurement_scales(), keep_history)  # type: ignore[arg-type]
+
+
+def upstream_estimate(
+    msg: object, t: float, guard: StampGuard, stats: InputStats, topic: str
+) -> Estimate | None:
+    """One upstream estimate message (``kinematics.input``) checked as offline and live
+    check it: every coordinate named, finite, stamps in order; counted in ``stats``.
+    """
+    stats.received[topic] += 1
+    names = list(msg.name)  # type: ignore[attr-defined]
+    try:
+        idx = [names.index(c) for c in COORDINATES]
+    except ValueError:
+        stats.reject(topic, "estimate lacks a coordinate")
+        return None
+    arrays = [np.asarray(getattr(msg, f))[idx] for f in ESTIMATE_FIELDS]
+    if not np.all(np.isfinite(arrays[:3])):
+        stats.reject(topic, "non-finite estimate")
+        return None
+    reason = guard.check(t)
+    if reason:
+        stats.reject(topic, reason)
+        return None
+    stats.used[topic] += 1
+    return Estimate(t, *arrays)

@@ -33,7 +33,7 @@ from exo_dynamics import ground_reaction as gr
 from exo_dynamics.model import Biped
 from exo_io.config import GrfSettings
 from exo_msgs_py import topics
-from exo_pipeline.gait_outputs import KinematicEventStep, kinematic_events
+from exo_pipeline.gait_step import KinematicEventStep, kinematic_events
 from exo_sensors import gait_events as ge
 from exo_sensors.imu_model import GRAVITY
 from exo_sensors.joint_filter import Estimate, zero_lag_lowpass

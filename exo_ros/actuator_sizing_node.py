@@ -7,7 +7,10 @@ over everything when the frames stop for ``idle_publish`` seconds (the end of a 
 ``exo process``'s final message). The step is
 :class:`exo_pipeline.live_steps.SizingStep` over ``exo_sizing.actuator_sizing``.
 
-Frames come in-process from the inverse-dynamics node (``exo run`` wires :meth:`on_frame`).
+Frames come from the inverse-dynamics node's topics (:mod:`exo_ros.frame_inputs`:
+``/exo/joint_torques``, the estimate topic for the accelerations and, with force plates,
+``/exo/ground_reaction/<foot>``), or in-process when ``exo run`` composes it with
+``--frames in_process`` (the default; :meth:`take_frames`).
 The step reduces each second of frames once (motor search and statistics) and sizes the
 frames kept after every stride (about 40 ms a stride with a full 120-s history and
 ``config/actuators.yaml``; ``bench/sizing_cost.py``), too long for the executor that carries
@@ -44,6 +47,7 @@ from exo_pipeline.live_steps import (
 from exo_pipeline.steps import is_input_error
 from exo_ros.base import ExoNode
 from exo_ros.diagnostics import OK, WARN
+from exo_ros.frame_inputs import FrameCallback, FrameInputs
 from exo_ros.gait_phase_node import FRAMES, _time
 from exo_sensors import gait_events as ge
 from exo_sensors.joint_filter import Estimate
@@ -108,6 +112,23 @@ class ActuatorSizingNode(ExoNode):
         else:
             self.step = SizingStep(self.settings, history)
         self.create_timer(period, self._tick)
+        plates = bool(self.cfg.plates) and self.cfg.grf.source != "estimated"
+        self.inputs: FrameInputs | None = FrameInputs(
+            self,
+            self.on_frame,
+            accelerations=True,
+            loads=plates,
+            estimate_topic=self.cfg.kinematics_topic or topics.JOINT_STATE_ESTIMATE,
+        )
+        self.monitor.expected = tuple(self.inputs.topics)
+
+    def take_frames(self) -> FrameCallback:
+        """Switch to in-process frames: the subscriptions go; returns :meth:`on_frame`."""
+        if self.inputs is not None:
+            self.inputs.close()
+            self.inputs = None
+        self.monitor.expected = ()
+        return self.on_frame
 
     def on_frame(self, est: Estimate, out: TorqueResult, stamp: Any) -> None:
         """Queue one frame for the sizing step (inline mode: step it now)."""
@@ -217,3 +238,10 @@ class ActuatorSizingNode(ExoNode):
         values = [(k, str(v)) for k, v in s.items()]
         values += [*worker, ("sizings published", str(self.published))]
         return OK if ok else WARN, "ok" if ok else f"a motor fits {s['fits']}/{s['joints']}", values
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``exo-actuator-sizing`` (``exo node actuator_sizing``): this node alone."""
+    from exo_ros.commands import node_main
+
+    return node_main("actuator_sizing", argv)

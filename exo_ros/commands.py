@@ -1,5 +1,5 @@
-"""The live commands of ``exo``: ``run`` (the node suite), ``play`` (bag -> topics) and
-``record`` (topics -> bag).
+"""The live commands of ``exo``: ``run`` (the node suite), ``node`` (one node alone),
+``play`` (bag -> topics) and ``record`` (topics -> bag).
 
 DDS stays on 127.0.0.1 (``config/fastdds_localhost.xml``) unless ``--network system`` asks for
 the environment's own DDS settings (a real deployment). rclpy is imported only here, after that
@@ -71,7 +71,53 @@ def cmd_run(args: argparse.Namespace) -> int:
         args.duration,
         direct=args.hop == "direct",
         only=only,
+        frames=args.frames,
     )
+
+
+def cmd_node(args: argparse.Namespace) -> int:
+    """``exo node NAME``: one node of the suite alone, on its own topics."""
+    from exo_ros import params
+
+    config = params.read_yaml(args.config)
+    _network(args)
+    from exo_ros.suite import run
+
+    return run(config, _ros_args(args.ros_args), args.executor, args.duration,
+               direct=False, only=(args.name,), frames="topics")  # fmt: skip
+
+
+NODE_NAMES = ("joint_state", "inverse_dynamics", "gait_phase", "actuator_sizing")
+
+
+def _node_parser(p: argparse.ArgumentParser, name: str | None = None) -> None:
+    if name is None:
+        p.add_argument("name", choices=NODE_NAMES, help="the node to run")
+    else:
+        p.set_defaults(name=name)
+    p.add_argument("--config", required=True, help="pipeline YAML (or ros__parameters file)")
+    p.add_argument("--executor", choices=("events", "single"), default="events")
+    p.add_argument("--duration", type=cli_args.positive, help="stop after this many seconds")
+    _common(p)
+    p.add_argument(
+        "--ros-args", dest="ros_args", nargs=argparse.REMAINDER, default=None,
+        help="everything after it goes to rclpy as ROS arguments (last on the line)",
+    )  # fmt: skip
+    p.set_defaults(func=cmd_node)
+
+
+def node_main(name: str, argv: list[str] | None = None) -> int:
+    """A node's console script (``exo-gait-phase`` ...): ``exo node NAME`` without ``exo``."""
+    prog = "exo-" + name.replace("_", "-").replace("joint-state", "joint-states")
+    parser = argparse.ArgumentParser(prog=prog, description=f"the exo {name} node alone")
+    _node_parser(parser, name)
+    args = parser.parse_args(argv)
+    args.command = f"node {name}"
+    try:
+        return int(args.func(args))
+    except ExoError as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 2
 
 
 def cmd_play(args: argparse.Namespace) -> int:
@@ -163,6 +209,14 @@ def add_parsers(sub: Any) -> None:
         "are still published) or through DDS",
     )
     r.add_argument(
+        "--frames",
+        choices=("in_process", "topics"),
+        default="in_process",
+        help="inverse-dynamics frames to the gait and sizing nodes: in-process calls "
+        "(default; the torque path goes first when behind) or their topic subscriptions "
+        "(/exo/joint_torques, /exo/joint_state_estimate, /exo/ground_reaction/<foot>)",
+    )
+    r.add_argument(
         "--nodes",
         help="comma-separated subset of the suite (joint_state,inverse_dynamics,gait_phase,"
         "actuator_sizing); default all",
@@ -177,6 +231,8 @@ def add_parsers(sub: Any) -> None:
         "--ros-args -p exo_inverse_dynamics:plate_timeout:=0.1 --params-file p.yaml",
     )
     r.set_defaults(func=cmd_run)
+    n = sub.add_parser("node", help="one node of the suite alone, on its topics")
+    _node_parser(n)
     p = sub.add_parser("play", help="publish a bag's topics with their timing")
     p.add_argument("bag")
     p.add_argument("--rate", type=cli_args.non_negative, default=1.0,

@@ -6,9 +6,10 @@ exo_msgs/GaitPhase per frame, stamped with the frame's input stamp). The step is
 :class:`exo_pipeline.live_steps.GaitStep`: the plate, foot-kinematics and sit-to-stand
 detectors of :mod:`exo_sensors` and the causal ``GaitPhaseEstimator``.
 
-The frames (coordinates, velocities and the per-foot ground loads, which no topic carries)
-come in-process from the inverse-dynamics node: the suite (``exo run``) registers
-:meth:`GaitPhaseNode.on_frame` with it, with no DDS hop.
+The frames come from the inverse-dynamics node's topics (:mod:`exo_ros.frame_inputs`:
+``/exo/joint_torques`` and, with force plates, ``/exo/ground_reaction/<foot>``), or, composed
+by ``exo run`` with ``--frames in_process`` (the default), as direct calls of
+:meth:`GaitPhaseNode.on_frame` (:meth:`take_frames` drops the subscriptions).
 """
 
 from __future__ import annotations
@@ -27,11 +28,12 @@ from exo_msgs_py.cdr import GaitPhaseCdr
 from exo_pipeline.live_steps import GaitFrame, GaitStep
 from exo_ros.base import ExoNode
 from exo_ros.diagnostics import OK, WARN
+from exo_ros.frame_inputs import FrameCallback, FrameInputs
 from exo_sensors import gait_events as ge
 from exo_sensors.joint_filter import Estimate
 
 NAME = "exo_gait_phase"
-FRAMES = "inverse-dynamics frames (in-process)"
+FRAMES = "inverse-dynamics frames"
 
 
 def _time(seconds: float) -> Time:
@@ -56,6 +58,18 @@ class GaitPhaseNode(ExoNode):
         self.pub_events = self.create_publisher(GaitEvent, topics.GAIT_EVENTS, self.output_qos)
         self.pub_phase = self.create_publisher(GaitPhase, topics.GAIT_PHASE, self.output_qos)
         self._phase_cdr = GaitPhaseCdr()
+        self.inputs: FrameInputs | None = FrameInputs(
+            self, self.on_frame, accelerations=False, loads=plates
+        )
+        self.monitor.expected = tuple(self.inputs.topics)
+
+    def take_frames(self) -> FrameCallback:
+        """Switch to in-process frames: the subscriptions go; returns :meth:`on_frame`."""
+        if self.inputs is not None:
+            self.inputs.close()
+            self.inputs = None
+        self.monitor.expected = ()
+        return self.on_frame
 
     def on_frame(self, est: Estimate, out: TorqueResult, stamp: Any) -> None:
         """Step the detectors on one frame; publish its events and phase."""
@@ -82,7 +96,7 @@ class GaitPhaseNode(ExoNode):
     def health(self) -> tuple[int, str, list[tuple[str, str]]]:
         g = self.last
         if g is None:
-            return WARN, "no frames yet (needs the inverse-dynamics node in this process)", []
+            return WARN, "no frames yet (from the inverse-dynamics node)", []
         values = [
             ("phase source", self.gait.source),
             ("activity", g.activity),
@@ -90,6 +104,8 @@ class GaitPhaseNode(ExoNode):
             ("cadence (steps/min)", f"{g.cadence:.1f}"),
         ]
         values += [(f"events: {k}", str(n)) for k, n in sorted(self.event_counts.items())]
+        if self.inputs is not None:
+            values.append(("frames incomplete (dropped)", str(self.inputs.join.dropped)))
         return OK, "ok", values
 
 
@@ -111,3 +127,10 @@ def phase_bytes(g: GaitFrame, stamp: Any, cdr: GaitPhaseCdr) -> bytes:
         [float(p.stride_time) for p in ph],
         float(g.cadence) if math.isfinite(g.cadence) else 0.0,
     )
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``exo-gait-phase`` (``exo node gait_phase``): this node alone."""
+    from exo_ros.commands import node_main
+
+    return node_main("gait_phase", argv)

@@ -28,14 +28,15 @@ from typing import Any
 import numpy as np
 from exo_msgs.msg import JointStateEstimate
 from geometry_msgs.msg import WrenchStamped
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
-from exo_core.errors import ConfigError, InputError
+from exo_core.errors import ConfigError
 from exo_core.names import COORDINATES, FEET
 from exo_dynamics.inverse_dynamics import InverseDynamics, TorqueResult
 from exo_msgs_py import topics
-from exo_msgs_py.cdr import NamedArraysCdr
-from exo_pipeline.offline import TORQUE_NAMES, _upstream_estimate
+from exo_msgs_py.cdr import CdrError, NamedArraysCdr, decode_wrench
+from exo_pipeline.offline import TORQUE_NAMES
 from exo_pipeline.plausibility import outside_anatomy
 from exo_pipeline.steps import (
     StampGuard,
@@ -45,6 +46,7 @@ from exo_pipeline.steps import (
     gate_applies,
     is_input_error,
     plate_buffers,
+    upstream_estimate,
 )
 from exo_pipeline.wearable_torques import GRF_TOPIC, UNCERTAINTY_TOPIC, EstimatedTorqueStep
 from exo_ros.base import ExoNode, copy_stamp, stamp_seconds
@@ -56,22 +58,8 @@ DIRECT = "estimates (in-process from exo_joint_state)"
 _REORDER = np.array([COORDINATES.index(c) for c in TORQUE_NAMES])
 
 
-_HEAD = struct.Struct("<iII")  # after the encapsulation: stamp sec, nanosec, frame_id length
-_WRENCH = struct.Struct("<6d")
 _LATENCY = struct.Struct("<qq")  # publish time, input stamp (ns)
 HAND_IDLE = 0.05  # s without frames after which held frames go to the listeners
-
-
-def decode_wrench(raw: bytes) -> tuple[float, tuple[float, ...]]:
-    """(stamp s, (force, moment) as 6 floats) of a little-endian CDR
-    geometry_msgs/WrenchStamped.
-    """
-    if raw[1] != 1:
-        raise InputError("not little-endian CDR")
-    sec, nsec, n = _HEAD.unpack_from(raw, 4)
-    off = 16 + n  # 4 encapsulation + 8 stamp + 4 length + n (frame_id with its NUL)
-    off += -(off - 4) % 8  # float64 alignment, relative to the CDR body
-    return (sec * 1_000_000_000 + nsec) * 1e-9, _WRENCH.unpack_from(raw, off)
 
 
 class InverseDynamicsNode(ExoNode):
@@ -146,6 +134,12 @@ class InverseDynamicsNode(ExoNode):
         self.frames_held = 0  # frames that waited at least once
         self._last_frame = time.monotonic()
         self.pub = self.create_publisher(JointState, topics.JOINT_TORQUES, self.output_qos)
+        # With plates, the measured foot loads too (for a gait or sizing node on its topics),
+        # written only while a reader is matched.
+        self.pub_loads = {} if self.estimated or not plates else {
+            f: self.create_publisher(WrenchStamped, GRF_TOPIC.format(foot=f), self.output_qos)
+            for f in FEET
+        }
         self._torques_cdr = NamedArraysCdr(TORQUE_NAMES, 3)  # the torque message as CDR bytes
         self.estimate_sub = self.create_subscription(
             JointStateEstimate, self.input_topic, self.on_estimate, self.output_qos
@@ -180,12 +174,19 @@ class InverseDynamicsNode(ExoNode):
 
     def on_wrench_raw(self, name: str, raw: bytes) -> None:
         """A plate sample as CDR bytes, decoded with two ``struct`` reads (about 4x cheaper
-        than rclpy's deserialization into a message).
+        than rclpy's deserialization into a message); bytes that are not little-endian CDR go
+        to rclpy's deserializer, as the joint-state node's.
         """
         topic = topics.forceplate_wrench(name)
         before = self.stats.counts(topic)
         try:
-            self.plates[name].add_wrench(*decode_wrench(raw))
+            try:
+                sample = decode_wrench(raw)
+            except CdrError:
+                msg = deserialize_message(raw, WrenchStamped)
+                f, m = msg.wrench.force, msg.wrench.torque
+                sample = (stamp_seconds(msg.header.stamp), (f.x, f.y, f.z, m.x, m.y, m.z))
+            self.plates[name].add_wrench(*sample)
         except Exception as exc:  # bad input is counted, never fatal
             self.failed(topic, exc, before)
             return
@@ -196,7 +197,7 @@ class InverseDynamicsNode(ExoNode):
         """Validate an estimate (as offline does for an upstream topic) and queue it."""
         before = self.stats.counts(self.input_topic)
         try:
-            est = _upstream_estimate(
+            est = upstream_estimate(
                 msg, stamp_seconds(msg.header.stamp), self.guard, self.stats, self.input_topic
             )
         except Exception as exc:  # bad input is counted, never fatal
@@ -266,10 +267,25 @@ class InverseDynamicsNode(ExoNode):
             now_ns, stamp_ns = time.time_ns(), stamp.sec * 1_000_000_000 + stamp.nanosec
             if self._latency_log is not None:
                 self._latency_log.write(_LATENCY.pack(now_ns, stamp_ns))
+            if self.pub_loads:
+                self._publish_loads(out.loads, stamp)
             if self.frame_listeners:
                 self._hand(est, out, stamp, now_ns - stamp_ns)
             for buf in self.plates.values():
                 buf.prune(est.t)
+
+    def _publish_loads(self, loads: Mapping[str, Any], stamp: Any) -> None:
+        """``/exo/ground_reaction/<foot>``: a frame's plate loads (zero in swing)."""
+        for foot, pub in self.pub_loads.items():
+            if not pub.get_subscription_count():
+                continue
+            msg = WrenchStamped()
+            msg.header.stamp, msg.header.frame_id = stamp, "world"
+            ld = loads.get(foot)
+            if ld is not None:
+                f, m = msg.wrench.force, msg.wrench.torque
+                f.x, f.y, f.z, m.x, m.y, m.z = (float(x) for x in ld.wrench)
+            pub.publish(msg)
 
     def _hand(self, est: Estimate, out: TorqueResult, stamp: Any, lag_ns: int) -> None:
         """Give the frame listeners this frame, or hold it back while the suite is behind its
@@ -385,3 +401,10 @@ class InverseDynamicsNode(ExoNode):
         """The torques of a published message in ``COORDINATES`` order (for tests)."""
         names = list(msg.name)
         return np.array([msg.effort[names.index(c)] for c in COORDINATES])
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``exo-inverse-dynamics`` (``exo node inverse_dynamics``): this node alone."""
+    from exo_ros.commands import node_main
+
+    return node_main("inverse_dynamics", argv)

@@ -347,3 +347,10 @@ class JointStateNode(ExoNode):
             problems.append("not tested (silent, or back for less than the window): "
                             + ", ".join(silent))
         return level, "; ".join(problems), values
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``exo-joint-states`` (``exo node joint_state``): this node alone."""
+    from exo_ros.commands import node_main
+
+    return node_main("joint_state", argv)

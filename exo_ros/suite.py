@@ -3,8 +3,11 @@
 ``NODES`` lists the node factories in start order; a new node (gait phase, sizing) adds a
 ``(name, factory, enabled)`` entry. ``enabled(cfg_mapping)`` decides from the config whether
 the node runs (the joint-state node steps aside when ``kinematics.input`` names an upstream
-estimate topic). :func:`wire` connects the in-process hand-offs (inverse-dynamics frames to
-the gait-phase and sizing nodes).
+estimate topic). Every node has its own subscriptions and runs alone too (``exo node NAME``);
+composed here on one executor, as ros2/examples' composition does, they talk over their
+topics, and two hand-offs may instead be direct calls (:func:`wire`, an explicit option
+each): the estimates to inverse dynamics (``direct``) and the inverse-dynamics frames to the
+gait-phase and sizing nodes (``frames="in_process"``).
 """
 
 from __future__ import annotations
@@ -37,6 +40,7 @@ NODES: list[tuple[str, NodeFactory, Callable[[Mapping[str, Any]], bool]]] = [
 ]
 
 EXECUTORS = ("events", "single")
+FRAME_HANDOFFS = ("in_process", "topics")
 
 
 def make_executor(kind: str, context: Any) -> Any:
@@ -61,10 +65,13 @@ def build_nodes(
     context: Any = None,
     only: tuple[str, ...] | None = None,
     direct: bool = True,
+    frames: str = "in_process",
 ) -> list[ExoNode]:
-    """Create the suite's nodes from a pipeline mapping (``params.read_yaml``); ``direct``:
-    hand estimates to inverse dynamics in-process (see :func:`wire`).
+    """Create the suite's nodes from a pipeline mapping (``params.read_yaml``); ``direct``
+    and ``frames``: the in-process hand-offs (see :func:`wire`).
     """
+    if frames not in FRAME_HANDOFFS:
+        raise ConfigError(f"unknown frame hand-off {frames!r}; choose one of {FRAME_HANDOFFS}")
     nodes = []
     try:
         for name, factory, enabled in NODES:
@@ -74,18 +81,21 @@ def build_nodes(
         for n in nodes:
             n.destroy_node()
         raise
-    wire(nodes, direct)
+    wire(nodes, direct, frames)
     return nodes
 
 
-def wire(nodes: list[ExoNode], direct: bool = True) -> None:
-    """In-process hand-offs (direct calls, no DDS hop): every inverse-dynamics frame to the
-    nodes that consume frames (gait phase, sizing); with ``direct``, every joint-state
-    estimate to the inverse-dynamics node (the estimate topics are still published).
+def wire(nodes: list[ExoNode], direct: bool = True, frames: str = "in_process") -> None:
+    """In-process hand-offs (direct calls, no DDS hop), each replacing a node's
+    subscriptions: with ``frames="in_process"``, every inverse-dynamics frame to the nodes
+    that consume frames (gait phase, sizing; the held-frame priority of the torque path
+    applies); with ``direct``, every joint-state estimate to the inverse-dynamics node. The
+    topics are still published either way.
     """
     sources = [n for n in nodes if isinstance(n, InverseDynamicsNode)]
-    for src in sources:
-        src.frame_listeners += [n.on_frame for n in nodes if hasattr(n, "on_frame")]
+    consumers = [n for n in nodes if hasattr(n, "take_frames")]
+    if frames == "in_process" and len(sources) == 1 and consumers:
+        sources[0].frame_listeners += [n.take_frames() for n in consumers]
     states = [n for n in nodes if isinstance(n, JointStateNode)]
     if direct and len(sources) == 1 and len(states) == 1:
         states[0].in_process = sources[0].take_direct()
@@ -101,8 +111,11 @@ class Suite:
         executor: str = "events",
         direct: bool = True,
         only: tuple[str, ...] | None = None,
+        frames: str = "in_process",
     ) -> None:
-        self.nodes = build_nodes(config, context, only, direct)
+        self.nodes = build_nodes(config, context, only, direct, frames)
+        if not self.nodes:
+            raise ConfigError(f"no node to run ({only}: disabled by the config)")
         self.executor = make_executor(executor, context)
         for n in self.nodes:
             self.executor.add_node(n)
@@ -164,6 +177,7 @@ def run(
     on_ready: Callable[[Suite], None] | None = None,
     direct: bool = True,
     only: tuple[str, ...] | None = None,
+    frames: str = "in_process",
 ) -> int:
     """``exo run``: init rclpy on loopback-or-user DDS, spin the suite, shut down cleanly on
     SIGINT/SIGTERM (or after ``duration`` s). Returns the exit code.
@@ -180,7 +194,7 @@ def run(
     )
     suite = None
     try:
-        suite = Suite(config, context, executor, direct, only)
+        suite = Suite(config, context, executor, direct, only, frames)
         frozen = freeze_startup()
         old = install_signal_handlers(suite.stop)
         try:
