@@ -237,6 +237,8 @@ class ActuatorSizingNode(ExoNode):
         ok = s["fits"] == s["joints"]
         values = [(k, str(v)) for k, v in s.items()]
         values += [*worker, ("sizings published", str(self.published))]
+        if self.inputs is not None:
+            values.append(("frames incomplete (dropped)", str(self.inputs.join.dropped)))
         return OK if ok else WARN, "ok" if ok else f"a motor fits {s['fits']}/{s['joints']}", values
 
 

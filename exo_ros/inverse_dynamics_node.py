@@ -5,7 +5,9 @@ Subscribes ``/exo/joint_state_estimate`` (or the config's ``kinematics.input``) 
 (``effort`` in N m, joints then pelvis residuals as ``exo process`` writes them), stamped with
 the estimate's stamp. An estimate waits until every plate has a sample at or after its time
 (so the wrench is interpolated between the same samples as offline), or until that plate has
-been silent for ``plate_timeout`` seconds.
+been silent for ``plate_timeout`` seconds. With plates it also writes each frame's measured
+foot loads on ``/exo/ground_reaction/foot_r|foot_l`` while a reader is matched (the gait and
+sizing nodes on their topics).
 
 With ``grf: {source: estimated}`` no plate is subscribed: the ground reaction comes from the
 floating-base dynamics, causally (``wearable_torques.EstimatedTorqueStep``: foot-kinematics

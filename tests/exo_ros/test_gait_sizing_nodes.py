@@ -234,3 +234,29 @@ def test_frames_wait_while_the_suite_is_behind_its_inputs(ex, demo_config, rclpy
     assert len(got) == 12
     idn.destroy_node()  # hands on what is held
     assert got == [0.001 * i for i in range(14)]
+
+
+def test_nodes_alone_subscribe_their_frames(demo_config, rclpy_context):
+    """Composed with ``frames="topics"`` (or alone) the gait and sizing nodes take the
+    inverse-dynamics node's topics; in-process wiring drops those subscriptions.
+    """
+    loads = [topics.GROUND_REACTION.format(foot=f) for f in ("foot_r", "foot_l")]
+    for frames in ("topics", "in_process"):
+        nodes = build_nodes(demo_config, rclpy_context, frames=frames)
+        try:
+            _, idn, gait, sizing = nodes
+            subs = {n.get_name(): {s.topic_name for s in n.subscriptions} for n in nodes}
+            if frames == "topics":
+                assert idn.frame_listeners == []
+                assert subs["exo_gait_phase"] >= {topics.JOINT_TORQUES, *loads}
+                assert subs["exo_actuator_sizing"] >= {
+                    topics.JOINT_TORQUES, topics.JOINT_STATE_ESTIMATE, *loads}
+                assert set(gait.monitor.expected) == {topics.JOINT_TORQUES, *loads}
+                assert set(idn.pub_loads) == {"foot_r", "foot_l"}
+            else:
+                assert [f.__self__ for f in idn.frame_listeners] == [gait, sizing]
+                assert not subs["exo_gait_phase"] & {topics.JOINT_TORQUES, *loads}
+                assert not subs["exo_actuator_sizing"] & {topics.JOINT_TORQUES, *loads}
+        finally:
+            for n in nodes:
+                n.destroy_node()

@@ -2,13 +2,18 @@
 
 * Joint states, estimates and torques: the causal Kalman filter (``kinematics.filter:
   kalman``), frame by frame, to 1e-9.
-* Gait events and phase: equal (exactly, 1e-9 on fractions) to the offline *causal* variant
-  built from the shared functions: ``detect_plate_events`` without ``refine_plate_events``,
-  ``gait_outputs.kinematic_events``, ``run_phases(..., live=True)``. Against the hindsight
-  output of ``exo process`` (``gait_outputs``) each difference is measured and bounded below.
-* Actuator sizing: equal to ``sizing_report.write_sizing`` fed the unrefined heel strikes
-  (every per-cycle message, and the final one when the frames stop), plus one message at the
-  last stride end, which offline folds into its final message.
+* Gait events and phase: equal (exactly, 1e-9 on fractions) to the product's offline causal
+  path, ``gait_step.replay_gait`` (the streaming stage over ``exo process``'s frames; that it
+  is the detectors' causal composition is ``tests/exo_pipeline/test_streaming_stages.py``).
+  Against the hindsight output of ``exo process`` (``gait_outputs``) each difference is
+  measured and bounded below.
+* Actuator sizing: equal to ``live_steps.replay_sizing`` (every per-stride message, and the
+  final one when the frames stop); that equals ``write_sizing`` fed the unrefined heel strikes
+  (``test_streaming_stages.py``).
+
+Both compositions of ``exo run`` are replayed: frames handed to the gait and sizing nodes
+in-process (``--frames in_process``) and over their topic subscriptions (``--frames
+topics``), with the same results.
 """
 
 import types
@@ -22,13 +27,16 @@ from sensor_msgs.msg import JointState  # noqa: E402
 
 from exo_io.config import parse_config  # noqa: E402
 from exo_msgs_py import topics  # noqa: E402
-from exo_pipeline.gait_outputs import _FOOT, gait_outputs, kinematic_events  # noqa: E402
+from exo_pipeline.gait_outputs import gait_outputs  # noqa: E402
+from exo_pipeline.gait_step import foot_fz, replay_gait  # noqa: E402
+from exo_pipeline.live_steps import replay_sizing, sizing_fields  # noqa: E402
 from exo_pipeline.offline import load_trial, process_trial  # noqa: E402
 from exo_ros.base import stamp_seconds  # noqa: E402
 from exo_ros.play import Player, read_raw  # noqa: E402
 from exo_ros.suite import Suite  # noqa: E402
 from exo_sensors import gait_events as ge  # noqa: E402
 from exo_sensors import gait_phase as gp  # noqa: E402
+from exo_sensors.gait_events import SOURCE_FORCEPLATE  # noqa: E402
 from exo_sizing import report as sr  # noqa: E402
 from exo_sizing.actuator_sizing import load_actuators  # noqa: E402
 
@@ -50,8 +58,8 @@ SIZING_FLOATS = (
 )  # fmt: skip
 
 
-@pytest.fixture(scope="module")
-def replay():
+@pytest.fixture(scope="module", params=["in_process", "topics"])
+def replay(request):
     """Replay the demo bag through the whole suite once (lock step); collect every output."""
     from rclpy.context import Context
 
@@ -62,7 +70,7 @@ def replay():
     offline = process_trial(load_trial(BAG, cfg), cfg)
     ctx = Context()
     rclpy.init(context=ctx)
-    suite = Suite(raw, ctx, "events")
+    suite = Suite(raw, ctx, "events", frames=request.param)
     joint, dyn, gait, sizing = suite.nodes
     sizing.idle = 0.5  # the final sizing once the frames stop
     driver = rclpy.create_node("exo_test_driver", context=ctx)
@@ -137,7 +145,7 @@ def test_states_and_torques(replay):
 
 
 def _fz(offline, leg):
-    return np.array([ld[_FOOT[leg]].force[2] if _FOOT[leg] in ld else 0.0 for ld in offline.loads])
+    return np.array([foot_fz(ld, leg) for ld in offline.loads])
 
 
 def _event_tuples(msgs):
@@ -150,22 +158,25 @@ def _event_tuples(msgs):
 def test_gait_events_and_phase(replay):
     offline, got, cfg = replay.offline, replay.got, replay.cfg
     t = np.array([e.t for e in offline.estimates])
-    q = np.array([e.q for e in offline.estimates])
     biped = cfg.biped()
-    # Offline causal variant from the shared functions.
-    plate = [e for leg in ge.LEGS for e in ge.detect_plate_events(t, _fz(offline, leg), leg)]
-    causal = sorted(plate + kinematic_events(biped, t, q), key=lambda e: e.detected)
+    # The product's offline causal path: the streaming gait stage over the offline frames.
+    frames = replay_gait(offline, biped, use_plates=True)
+    causal = [e for f in frames for e in f.events]
+    plate = [e for e in causal if e.source == SOURCE_FORCEPLATE]
     live = _event_tuples(got[topics.GAIT_EVENTS])
     assert len(live) == len(causal)
     for a, e in zip(live, causal, strict=True):
         assert a[:3] == (e.leg, e.event, e.source)
         assert abs(a[3] - max(e.time, 0.0)) <= 1e-9
         assert a[4] == e.detected
-    phases = gp.run_phases(plate, t, live=True)
     msgs = got[topics.GAIT_PHASE]
+    assert len(msgs) == len(frames)
     for k, m in enumerate(msgs):
+        f = frames[k]
+        assert (m.activity, m.activity_phase) == (f.activity, f.activity_phase)
+        assert abs(m.cadence - (f.cadence if np.isfinite(f.cadence) else 0.0)) <= TOL
         for i, leg in enumerate(m.leg):
-            p = phases[leg][k]
+            p = f.phases[leg]
             assert (m.phase[i], m.sub_phase[i]) == (p.phase, p.sub_phase)
             for field in ("cycle_fraction", "stride_time"):
                 a, b = getattr(m, field)[i], getattr(p, field)
@@ -255,7 +266,7 @@ def _fields(m):
 def test_actuator_sizing(replay):
     offline, got = replay.offline, replay.got
     settings = load_actuators(sr.DEFAULT_ACTUATORS)
-    t, tau, qd, qdd = sr.sizing_inputs(offline)
+    t, tau, qd, _ = sr.sizing_inputs(offline)
     thr = settings.strike_threshold
     fz = {leg: np.nan_to_num(_fz(offline, leg)) for leg in ge.LEGS}
     events = {
@@ -265,17 +276,15 @@ def test_actuator_sizing(replay):
         )
         for leg, f in fz.items()
     }  # fmt: skip
-    w = _Writer()
-    sr.write_sizing(w, t, tau, qd, qdd, settings, events)
+    stream = replay_sizing(offline, settings)  # the product's offline causal path
     live = got[topics.ACTUATOR_SIZING]
-    # Live: one message per completed right stride (offline: all but the last, whose content
-    # goes into the final message), then the final one when the frames stop.
-    assert len(live) == len(w.out) + 1
-    pairs = [*zip(live[: len(w.out) - 1], w.out[:-1], strict=True), (live[-1], w.out[-1])]
+    # Live: one message per completed right stride, then the final one when the frames stop.
+    assert len(live) == len(stream)
     worst = 0.0
-    for m, (stamp, o) in pairs:
-        if o is not w.out[-1][1]:
-            assert abs(stamp_seconds(m.header.stamp) - stamp) <= 1e-9
+    for m, (end, res) in zip(live, stream, strict=True):
+        o = types.SimpleNamespace(**sizing_fields(res))
+        if end is not None:
+            assert abs(stamp_seconds(m.header.stamp) - end) <= 1e-9
         assert m.cycles == o.cycles
         assert list(m.motor) == list(o.motor)
         assert list(m.limiting_factor) == list(o.limiting_factor)
