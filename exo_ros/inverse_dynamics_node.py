@@ -33,7 +33,7 @@ from geometry_msgs.msg import WrenchStamped
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
-from exo_core.errors import ConfigError
+from exo_core.errors import ConfigError, InputError
 from exo_core.names import COORDINATES, FEET
 from exo_dynamics.inverse_dynamics import InverseDynamics, TorqueResult
 from exo_msgs_py import topics
@@ -185,7 +185,10 @@ class InverseDynamicsNode(ExoNode):
             try:
                 sample = decode_wrench(raw)
             except CdrError:
-                msg = deserialize_message(raw, WrenchStamped)
+                try:
+                    msg = deserialize_message(raw, WrenchStamped)
+                except Exception as exc:  # rclpy's own error for bytes it cannot read
+                    raise InputError(f"undecodable WrenchStamped: {exc}") from None
                 f, m = msg.wrench.force, msg.wrench.torque
                 sample = (stamp_seconds(msg.header.stamp), (f.x, f.y, f.z, m.x, m.y, m.z))
             self.plates[name].add_wrench(*sample)

@@ -146,3 +146,23 @@ def test_gait_phase_bytes_decode_as_rclpy_and_rosbags(activity, a_phase, subs, f
         np.testing.assert_array_equal(back.cycle_fraction, fracs)
         np.testing.assert_array_equal(back.stride_time, strides)
         assert (back.activity_fraction, back.cadence) == (0.5, 107.5)
+
+
+def test_decode_wrench_reads_what_rclpy_writes_and_refuses_the_rest():
+    from geometry_msgs.msg import WrenchStamped
+
+    from exo_msgs_py.cdr import decode_wrench
+
+    for frame in ("", "plate", "x" * 13):
+        m = WrenchStamped()
+        m.header.stamp.sec, m.header.stamp.nanosec, m.header.frame_id = 12, 345_000_000, frame
+        f, tq = m.wrench.force, m.wrench.torque
+        f.x, f.y, f.z, tq.x, tq.y, tq.z = 1.5, -2.0, 700.25, 0.125, -3.0, math.pi
+        raw = bytes(serialize_message(m))
+        t, w = decode_wrench(raw)
+        assert t == (12 * 1_000_000_000 + 345_000_000) * 1e-9
+        assert w == (1.5, -2.0, 700.25, 0.125, -3.0, math.pi)
+        with pytest.raises(CdrError):
+            decode_wrench(raw[:20])
+        with pytest.raises(CdrError):
+            decode_wrench(b"\x00\x00" + raw[2:])  # big endian

@@ -479,3 +479,31 @@ def test_a_bug_in_a_callback_is_an_internal_error_not_bad_input(rig, demo_config
     # The first of each type was logged; more of the same type within the period are not.
     assert not node.internal_error(KeyError("again"), "in a test")
     assert node.internal_error(ZeroDivisionError("other type"), "in a test")
+
+
+def test_plate_bytes_not_little_endian_go_to_rclpy(rig, demo_config):
+    """A big-endian WrenchStamped (the fast decoder's CdrError) is decoded by rclpy, as the
+    joint-state node does; bytes nobody can read are bad input, not an internal error.
+    """
+    from exo_msgs_py.typestore import get_typestore
+
+    node = rig.add(InverseDynamicsNode(demo_config, context=rig.ctx))
+    store = get_typestore()
+    cls = store.types[topics.WRENCH_MSG]
+    hdr = store.types["std_msgs/msg/Header"]
+    stamp = store.types["builtin_interfaces/msg/Time"](sec=2, nanosec=500_000_000)
+    vec = store.types["geometry_msgs/msg/Vector3"]
+    msg = cls(header=hdr(stamp=stamp, frame_id="right"),
+              wrench=store.types["geometry_msgs/msg/Wrench"](
+                  force=vec(x=1.0, y=2.0, z=600.0), torque=vec(x=0.5, y=-0.5, z=0.25)))  # fmt: skip
+    big = bytes(store.serialize_cdr(msg, topics.WRENCH_MSG, little_endian=False))
+    assert big[1] == 0
+    topic = topics.forceplate_wrench("right")
+    node.on_wrench_raw("right", big)
+    assert node.stats.used[topic] == 1
+    buf = node.plates["right"]
+    assert buf.t[-1] == 2.5
+    node.on_wrench_raw("right", b"\x00\x00\x00\x00garbage")
+    assert node.stats.received[topic] == 2
+    assert node.stats.n_rejected(topic) == 1
+    assert not node.stats.internal
