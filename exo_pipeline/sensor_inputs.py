@@ -163,16 +163,52 @@ class ImuCollector:
         self.samples.append((t, seg, ImuReading(gyro, accel, quat)))  # type: ignore[arg-type]
 
     def steps(self, tolerance: float) -> list[tuple[float, dict[str, ImuReading]]]:
-        """Fusion steps: readings within ``tolerance`` s of a step's first stamp (one per
-        sensor; a second reading of the same sensor starts a new step).
-        """
+        """Fusion steps of every sample in stamp order (:class:`ImuSteps`)."""
+        group = ImuSteps(tolerance)
         out: list[tuple[float, dict[str, ImuReading]]] = []
         for t, seg, r in sorted(self.samples, key=lambda s: s[0]):
-            if out and t - out[-1][0] <= tolerance and seg not in out[-1][1]:
-                out[-1][1][seg] = r
-            else:
-                out.append((t, {seg: r}))
+            out += [(st, readings) for st, readings, _ in group.add(t, seg, r)]
+        last = group.flush()
+        if last is not None:
+            out.append(last[:2])
         return out
+
+
+ImuStep = tuple[float, dict[str, ImuReading], Any]
+"""A fusion step: first stamp, readings by segment, and what the caller attached to it."""
+
+
+@dataclass
+class ImuSteps:
+    """IMU readings grouped into fusion steps one reading at a time, offline and live:
+    readings within ``tolerance`` s of a step's first stamp join it, one per sensor (a second
+    reading of the same sensor starts a new step). With ``complete`` (live: the number of
+    mounted sensors) a step is done as soon as it has that many readings.
+    """
+
+    tolerance: float
+    complete: int | None = None
+    pending: ImuStep | None = None
+
+    def add(self, t: float, seg: str, reading: ImuReading, meta: Any = None) -> list[ImuStep]:
+        """Add one reading (``meta``: kept with the step it starts); the steps it closes."""
+        done: list[ImuStep] = []
+        p = self.pending
+        if p is not None and t - p[0] <= self.tolerance and seg not in p[1]:
+            p[1][seg] = reading
+        else:
+            if p is not None:
+                done.append(p)
+            self.pending = p = (t, {seg: reading}, meta)
+        if self.complete is not None and len(p[1]) == self.complete:
+            done.append(p)
+            self.pending = None
+        return done
+
+    def flush(self) -> ImuStep | None:
+        """The open step, closed (None if there is none)."""
+        p, self.pending = self.pending, None
+        return p
 
 
 @dataclass

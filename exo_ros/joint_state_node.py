@@ -7,10 +7,11 @@ follows ``kinematics.source`` as ``exo process`` does:
 * ``joint_states``: ``/joint_states/measured`` through :class:`exo_sensors.joint_filter.KalmanBank`
   (``steps.new_estimator``), the causal filter of ``kinematics.filter: kalman``;
 * ``imu``: ``/imu/<segment>`` (sensor_msgs/Imu) validated by ``sensor_inputs.ImuCollector`` and
-  grouped into fusion steps as offline (samples within ``sensors.sync_tolerance`` of a step's
-  first stamp, one per sensor); a step is fused by the configured estimator (``ChainEKF`` ...)
-  as soon as every mounted sensor is in it, or when a sample that cannot join it arrives, or
-  ``imu_flush`` s after its first sample arrived (a sensor that dropped out);
+  grouped into fusion steps by ``sensor_inputs.ImuSteps`` as offline (samples within
+  ``sensors.sync_tolerance`` of a step's first stamp, one per sensor); a step is fused by the
+  configured estimator (``ChainEKF`` ...) as soon as every mounted sensor is in it, or when a
+  sample that cannot join it arrives, or ``imu_flush`` s after its first sample arrived (a
+  sensor that dropped out);
 * ``markers``: ``/mocap/markers`` (exo_msgs/MarkerSet) validated by
   ``sensor_inputs.MarkerCollector``, each frame turned into coordinates by
   ``markers.reconstruct`` (no gap filling: that needs the samples after the gap) and filtered
@@ -40,6 +41,8 @@ from exo_msgs_py.cdr import CdrError, NamedArraysCdr, decode_joint_state
 from exo_pipeline.sensor_inputs import (
     MARKER_SET,
     ImuCollector,
+    ImuStep,
+    ImuSteps,
     ImuTrial,
     MarkerCollector,
     parse_markers,
@@ -50,7 +53,7 @@ from exo_ros.base import ExoNode, copy_stamp, sensor_qos, stamp_seconds
 from exo_ros.diagnostics import ERROR, OK, WARN
 from exo_ros.polled import PolledTopic
 from exo_sensors.chain_ekf import ChainEKF
-from exo_sensors.imu_model import ImuReading, default_mounts
+from exo_sensors.imu_model import default_mounts
 from exo_sensors.joint_filter import Estimate
 from exo_sensors.markers import reconstruct
 
@@ -139,7 +142,8 @@ class JointStateNode(ExoNode):
                 f"sensors.smoother {sc.smoother!r} is offline-only; the live EKF stays causal"
             )
         self.imus = ImuCollector(self.stats, set(sc.mounts) or None)
-        self._pending: tuple[float, dict[str, ImuReading], Any, float] | None = None
+        # the steps of offline's ImuCollector.steps, each fused once complete
+        self.imu_steps = ImuSteps(sc.sync_tolerance, complete=len(mounts))
         self.monitor.expected = tuple(topics.imu(s) for s in mounts)
         for seg in mounts:
             self.sensor_subscription(Imu, topics.imu(seg), lambda m, s=seg: self.on_imu(s, m))
@@ -233,27 +237,20 @@ class JointStateNode(ExoNode):
         except Exception as exc:  # bad input is counted, never fatal
             self.failed(topic, exc, before)
             return
-        p = self._pending
-        tol = self.sensor_cfg.sync_tolerance
-        if p is not None and t - p[0] <= tol and seg not in p[1]:
-            p[1][seg] = reading
-        else:
-            self._fuse()
-            self._pending = (t, {seg: reading}, copy_stamp(msg.header.stamp), time.monotonic())
-        if len(self._pending[1]) == len(self.mounts):  # type: ignore[index]
-            self._fuse()
+        meta = (copy_stamp(msg.header.stamp), time.monotonic())  # kept if it starts a step
+        for step in self.imu_steps.add(t, seg, reading, meta):
+            self._fuse(step)
 
     def _flush_stale(self) -> None:
-        p = self._pending
-        if p is not None and time.monotonic() - p[3] >= self.imu_flush:
+        p = self.imu_steps.pending
+        if p is not None and time.monotonic() - p[2][1] >= self.imu_flush:
             self.stats.notes["IMU steps fused incomplete after imu_flush"] += 1
-            self._fuse()
+            self._fuse(self.imu_steps.flush())
 
-    def _fuse(self) -> None:
-        p, self._pending = self._pending, None
-        if p is None:
+    def _fuse(self, step: ImuStep | None) -> None:
+        if step is None:
             return
-        t, readings, stamp, _ = p
+        t, readings, (stamp, _) = step
         try:
             if self.estimator is None:
                 trial = ImuTrial([(t, readings)], self.sensor_cfg, self.mounts)
