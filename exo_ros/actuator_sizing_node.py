@@ -47,7 +47,7 @@ from exo_pipeline.live_steps import (
 from exo_pipeline.steps import is_input_error
 from exo_ros.base import ExoNode
 from exo_ros.diagnostics import OK, WARN
-from exo_ros.frame_inputs import FrameCallback, FrameInputs
+from exo_ros.frame_inputs import FrameConsumer
 from exo_ros.gait_phase_node import FRAMES, _time
 from exo_sensors import gait_events as ge
 from exo_sensors.joint_filter import Estimate
@@ -58,7 +58,7 @@ NAME = "exo_actuator_sizing"
 BEHIND = 2.0  # s: a worker this far behind the frames is reported (WARN)
 
 
-class ActuatorSizingNode(ExoNode):
+class ActuatorSizingNode(FrameConsumer, ExoNode):
     """Actuator requirements and motor choice from the inverse-dynamics frames."""
 
     def __init__(self, config: Mapping[str, Any] | None = None, **kwargs: Any) -> None:
@@ -112,23 +112,7 @@ class ActuatorSizingNode(ExoNode):
         else:
             self.step = SizingStep(self.settings, history)
         self.create_timer(period, self._tick)
-        plates = bool(self.cfg.plates) and self.cfg.grf.source != "estimated"
-        self.inputs: FrameInputs | None = FrameInputs(
-            self,
-            self.on_frame,
-            accelerations=True,
-            loads=plates,
-            estimate_topic=self.cfg.kinematics_topic or topics.JOINT_STATE_ESTIMATE,
-        )
-        self.monitor.expected = tuple(self.inputs.topics)
-
-    def take_frames(self) -> FrameCallback:
-        """Switch to in-process frames: the subscriptions go; returns :meth:`on_frame`."""
-        if self.inputs is not None:
-            self.inputs.close()
-            self.inputs = None
-        self.monitor.expected = ()
-        return self.on_frame
+        self.subscribe_frames(accelerations=True)
 
     def on_frame(self, est: Estimate, out: TorqueResult, stamp: Any) -> None:
         """Queue one frame for the sizing step (inline mode: step it now)."""

@@ -136,3 +136,31 @@ class FrameInputs:
             self.node.destroy_subscription(sub)
         self.subs = []
         self.topics = []
+
+
+class FrameConsumer:
+    """Mixin of a node that takes inverse-dynamics frames in :meth:`on_frame` (gait phase,
+    sizing): its frame subscriptions, or in-process calls once the suite takes them.
+    """
+
+    inputs: FrameInputs | None = None
+
+    def subscribe_frames(self: Any, accelerations: bool) -> None:
+        """Subscribe the frame topics (the loads only with force plates in use)."""
+        cfg = self.cfg
+        self.inputs = FrameInputs(
+            self,
+            self.on_frame,
+            accelerations=accelerations,
+            loads=bool(cfg.plates) and cfg.grf.source != "estimated",
+            estimate_topic=cfg.kinematics_topic or topics.JOINT_STATE_ESTIMATE,
+        )
+        self.monitor.expected = tuple(self.inputs.topics)
+
+    def take_frames(self: Any) -> FrameCallback:
+        """Switch to in-process frames: the subscriptions go; returns :meth:`on_frame`."""
+        if self.inputs is not None:
+            self.inputs.close()
+            self.inputs = None
+        self.monitor.expected = ()
+        return self.on_frame  # type: ignore[no-any-return]

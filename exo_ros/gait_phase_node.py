@@ -28,7 +28,7 @@ from exo_msgs_py.cdr import GaitPhaseCdr
 from exo_pipeline.live_steps import GaitFrame, GaitStep
 from exo_ros.base import ExoNode
 from exo_ros.diagnostics import OK, WARN
-from exo_ros.frame_inputs import FrameCallback, FrameInputs
+from exo_ros.frame_inputs import FrameConsumer
 from exo_sensors import gait_events as ge
 from exo_sensors.joint_filter import Estimate
 
@@ -41,7 +41,7 @@ def _time(seconds: float) -> Time:
     return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
-class GaitPhaseNode(ExoNode):
+class GaitPhaseNode(FrameConsumer, ExoNode):
     """Gait events and phase from the inverse-dynamics frames."""
 
     def __init__(self, config: Mapping[str, Any] | None = None, **kwargs: Any) -> None:
@@ -58,18 +58,7 @@ class GaitPhaseNode(ExoNode):
         self.pub_events = self.create_publisher(GaitEvent, topics.GAIT_EVENTS, self.output_qos)
         self.pub_phase = self.create_publisher(GaitPhase, topics.GAIT_PHASE, self.output_qos)
         self._phase_cdr = GaitPhaseCdr()
-        self.inputs: FrameInputs | None = FrameInputs(
-            self, self.on_frame, accelerations=False, loads=plates
-        )
-        self.monitor.expected = tuple(self.inputs.topics)
-
-    def take_frames(self) -> FrameCallback:
-        """Switch to in-process frames: the subscriptions go; returns :meth:`on_frame`."""
-        if self.inputs is not None:
-            self.inputs.close()
-            self.inputs = None
-        self.monitor.expected = ()
-        return self.on_frame
+        self.subscribe_frames(accelerations=False)
 
     def on_frame(self, est: Estimate, out: TorqueResult, stamp: Any) -> None:
         """Step the detectors on one frame; publish its events and phase."""
