@@ -90,17 +90,12 @@ def test_replay_sizing_is_the_batch_sizing_with_causal_strikes(trial):
         for leg in ge.LEGS
     }  # fmt: skip
 
-    class Writer:
-        def __init__(self):
-            self.out = []
-
-        def new(self, _msgtype):
-            return types.SimpleNamespace()
-
-        def write(self, _topic, _msgtype, stamp, msg):
-            self.out.append((stamp, msg))
-
-    w = Writer()
+    out: list = []  # (stamp, message) of write_sizing, through a BagWriter's two calls
+    w = types.SimpleNamespace(
+        new=lambda _msgtype: types.SimpleNamespace(),
+        write=lambda _topic, _msgtype, stamp, msg: out.append((stamp, msg)),
+        out=out,
+    )
     sr.write_sizing(w, t, tau, qd, qdd, settings, events)
     stream = replay_sizing(trial.res, settings)
     # one sizing per completed right stride (the batch folds the last into its final
