@@ -1,61 +1,13 @@
 """Ground reaction from the floating-base dynamics, split between the feet, and joint torques
 with a linearised uncertainty: joint torques through the whole gait cycle without plates.
 
-Method
-------
-* **Total ground wrench.** The three base rows (pelvis_x, pelvis_z, pelvis_tilt) of the
-  free-floating equations of motion, ``S^T w = RNEA_base(q, qd, qdd)``, give the planar ground
-  wrench ``w = (Fx, Fz, My)`` (force and moment about the world origin, world axes) that the
-  ground must supply; ``S`` holds the base columns of any body's world Jacobian (identical for
-  every body of the tree).
-* **Single support.** The whole wrench acts on the foot in contact; its centre of pressure
-  (COP) on the floor (z = 0) is ``x = -My / Fz``, so nothing is assumed.
-* **Double support.** Indeterminate. The trailing foot's force follows the smooth transition
-  assumption (STA) of Ren L, Jones RK, Howard D, "Whole body inverse dynamics over a complete
-  gait cycle based only on measured kinematics", J Biomech 41(12):2750-2759, 2008
-  (doi:10.1016/j.jbiomech.2008.06.001, PMID 18672243): from its value at the leading heel
-  strike ``F(t_hs)`` it decays as ``F_trail(t) = F(t_hs) f(tau)``, ``tau = (t - t_hs) / T_ds``,
-  with ``f(tau) = exp(-(2 tau)^3)`` for the vertical force and ``f_x(tau) = k1 exp(-(2 (tau -
-  1/3))^2) - 2 k2 tau`` (``k1 = exp(4/9)``, ``k2 = k1 exp(-16/9) / 2``; f_x(0) = 1, f_x(1) = 0)
-  for the anterior force (the functions as implemented by OpenSimRT's GRFMPrediction, which
-  cites the paper); the leading foot carries the rest, ``F - F_trail`` (split ``ren``;
-  ``ren_vertical`` applies the vertical share to the whole force).
-* **Double support, split ``vpp`` (the default).** The trailing foot's share of the current
-  vertical force falls as ``1 - 3 tau^2 + 2 tau^3`` (the shape measured on OpenSim's subject01
-  walk, which Ren's vertical STA unloads too early), and each foot's fore-aft force points
-  from its COP at the centre of mass, ``Fx_f = Fz_f (x_com - x_cop,f) / z_com``, the small
-  remainder of the total ``Fx`` shared by vertical load: the virtual-pivot-point observation
-  that walking ground reactions point at a point at or above the centre of mass, used to
-  predict GRF from kinematics by Wagner H, Schmitz O, Bostrom KJ, "The virtual pivot point
-  concept improves predictions of ground reaction forces", Front Bioeng Biotechnol
-  12:1286644, 2024 (doi:10.3389/fbioe.2024.1286644); here the pivot is put at the centre of
-  mass (no height tuned). On subject01 it beats both Ren rules at every joint (docs/wearable.md).
-* **COP in double support (rolling foot).** Nominal COPs roll along each foot's heel-toe line:
-  the trailing one from its single-support COP at ``t_hs`` to the toe at ``t_to``, the leading
-  one from the heel at ``t_hs`` to its own single-support COP at ``t_to``; both are then
-  shifted by one common amount so the total moment ``My`` is met (the vertical-load weighted
-  least-squares correction). The shares and COPs are continuous with single support at both
-  ends of double support.
-* **Uncertainty.** ``tau = G(q, RNEA(q, qd, qdd))`` is linearised at the estimate:
-  ``dG/dq`` by forward differences, ``dRNEA/dq, dRNEA/dqd`` from Pinocchio's RNEA derivatives
-  and ``dRNEA/dqdd = M(q)``; the joint-state variances (per coordinate, cross-covariances not
-  available in :class:`exo_sensors.joint_filter.Estimate`) are propagated to the torque
-  variance, plus the variance of the total wrench at ``t_hs`` that the STA carries through
-  double support. Contact-assumption terms are added in double support (independent, 1
-  sigma each): the trailing vertical share moved by the spread between the STA and a linear
-  transfer ``1 - tau`` combined with the event-timing error ``sigma_t`` times the STA's
-  slope; the leading nominal COP moved by ``COP_STD``; and the difference between the two
-  anterior rules (Ren's anterior STA and the vertical share applied to the whole force),
-  since the fore-aft split is the least determined part.
-
-Contact comes from heel-strike / toe-off times (:class:`ContactInterval`, e.g. from the
-gait-event detectors); nothing here knows how the walk was generated.
+Method and sources: ``docs/methods.md`` (Ground reaction without plates).
 """
 
 from __future__ import annotations
 
 from collections import deque
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -96,7 +48,7 @@ def smoothstep_share(tau: np.ndarray | float) -> np.ndarray:
     """Trailing foot's share of the current vertical force, ``1 - 3 tau^2 + 2 tau^3`` (split
     ``vpp``): not a published rule but the shape measured on OpenSim's subject01 walk (RMS
     0.04 from its three double supports, Ren's vertical STA 0.12; see
-    ``exo_pipeline.opensim.double_support_share``).
+    ``validation.opensim_subject01.double_support_share``).
     """
     x = np.clip(np.asarray(tau, float), 0.0, 1.0)
     return 1.0 - x * x * (3.0 - 2.0 * x)
@@ -176,6 +128,7 @@ class Support:
     toward_com: bool = False  # fore-aft forces from the VPP rule (trail_force[0] unused)
     s_single: float | None = None  # rolling COP fraction in single support (None: from My)
     fixed_cop: bool = False  # double support: nominal COPs kept, not shifted to meet My
+    cop_offsets: tuple[float, float] = (0.0, 0.0)  # m added to the rolling COPs (FEET order)
 
     @property
     def double(self) -> bool:
@@ -239,11 +192,12 @@ def split(
         x = -my / fz_safe
         if support.s_single is not None:
             x = kin.heel_x[foot] + support.s_single * (kin.toe_x[foot] - kin.heel_x[foot])
+            x += support.cop_offsets[FEET.index(foot)]
         if support.toward_com:  # the force points at the centre of mass
             xc, zc = kin.com
             fx = fz * (xc - x) / zc
-        cop = np.array([x, kin.sole_y[foot], 0.0])
-        return {foot: FootLoad(np.array([fx, 0.0, fz]), cop)}
+        point = np.array([x, kin.sole_y[foot], 0.0])
+        return {foot: FootLoad(np.array([fx, 0.0, fz]), point)}
     trail, lead = support.feet
     fz_t = float(np.clip(support.trail_force[1], 0.0, max(fz, 0.0)))
     fx_t = float(support.trail_force[0])
@@ -256,12 +210,14 @@ def split(
     shift = (-my - sum(nominal[f] * force[f][1] for f in (trail, lead))) / fz_safe
     if support.fixed_cop:
         shift = 0.0
+        for f in (trail, lead):
+            nominal[f] += support.cop_offsets[FEET.index(f)]
     cop = {f: nominal[f] + shift for f in (trail, lead)}
     if support.toward_com:  # each force points at the centre of mass, the rest by Fz share
         xc, zc = kin.com
         fx_f = {f: force[f][1] * (xc - cop[f]) / zc for f in (trail, lead)}
         rest = fx - sum(fx_f.values())
-        force = {f: (fx_f[f] + rest * force[f][1] / fz_safe, force[f][1]) for f in force}
+        force = {f: (float(fx_f[f] + rest * force[f][1] / fz_safe), force[f][1]) for f in force}
     return {
         f: FootLoad(
             np.array([force[f][0], 0.0, force[f][1]]), np.array([cop[f], kin.sole_y[f], 0.0])
@@ -360,11 +316,11 @@ def frame_torques(
                 sens = g(rnea, kin, _with(support, trail_force=tuple(tf))) - tau0
                 var_tau += sens**2 * fvar
         if support.share_std > 0:
-            tf = (
+            tf_share = (
                 support.trail_force[0] + support.share_std * w[0],
                 support.trail_force[1] + support.share_std * w[1],
             )
-            var_tau += (g(rnea, kin, _with(support, trail_force=tf)) - tau0) ** 2
+            var_tau += (g(rnea, kin, _with(support, trail_force=tf_share)) - tau0) ** 2
         var_tau += (g(rnea, kin, support, COP_STD) - tau0) ** 2
         if support.alt_trail_force is not None:  # rule ambiguity: anterior split unknown
             alt = _with(support, trail_force=support.alt_trail_force, toward_com=False)
@@ -381,7 +337,7 @@ def frame_torques(
 
 def _with(s: Support, **kw: object) -> Support:
     fields = {**s.__dict__, **kw}
-    return Support(**fields)  # type: ignore[arg-type]
+    return Support(**fields)
 
 
 def _contact_at(intervals: Sequence[ContactInterval], t: float) -> list[ContactInterval]:
@@ -467,6 +423,7 @@ def plan_support(
     rule: str = "vpp",
     cop: str = "moment",
     fore_aft: str = "dynamics",
+    cop_offset: Mapping[str, float] | None = None,
 ) -> list[Support]:
     """Contact plan of every frame (offline: uses hindsight for t_to and the COPs).
 
@@ -476,7 +433,8 @@ def plan_support(
     ``fore_aft``: ``dynamics`` gives a single-support foot the whole fore-aft force of the
     dynamics; ``toward_com`` (with ``rolling``) points its force from the COP at the centre of
     mass, as the ``vpp`` split does in double support, so doubly differentiated horizontal
-    motion does not enter.
+    motion does not enter. ``cop_offset`` (with ``rolling``): m added to each foot's rolling
+    COP (e.g. :func:`foot_cop_offsets`).
 
     ``wrenches`` (T, 3): total planar wrench per frame; ``kins``: per-frame kinematics;
     ``intervals``: stance intervals. A frame with no foot in contact (detection gap) puts the
@@ -485,6 +443,7 @@ def plan_support(
     times = np.asarray(times, float)
     if wrench_var is None:
         wrench_var = np.zeros_like(wrenches)
+    offs = tuple(float((cop_offset or {}).get(f, 0.0)) for f in FEET)
 
     def at(t: float, arr: np.ndarray) -> np.ndarray:
         return np.array([np.interp(t, times, arr[:, j]) for j in range(arr.shape[1])])
@@ -501,7 +460,7 @@ def plan_support(
         if len(cs) == 1 or cs[0].foot == cs[1].foot:
             sup = Support((cs[0].foot,))
             roll = cop == "rolling"
-            out.append(_rolling(sup, cs, float(t), fore_aft == "toward_com") if roll else sup)
+            out.append(_rolling(sup, cs, float(t), fore_aft == "toward_com", offs) if roll else sup)
             continue
         lead_c, trail_c = sorted(cs[:2], key=lambda c: -c.start)
         t_hs = lead_c.start if np.isfinite(lead_c.start) else float(times[0])
@@ -521,7 +480,7 @@ def plan_support(
             rule,
             timing_std,
         )
-        out.append(_rolling(sup, cs, float(t)) if cop == "rolling" else sup)
+        out.append(_rolling(sup, cs, float(t), offsets=offs) if cop == "rolling" else sup)
     return out
 
 
@@ -548,7 +507,7 @@ def _stance_progress(c: ContactInterval, t: float) -> float | None:
 
 
 def _rolling(sup: Support, cs: Sequence[ContactInterval], t: float,
-             toward_com: bool = False) -> Support:
+             toward_com: bool = False, offsets: tuple[float, float] = (0.0, 0.0)) -> Support:
     """``sup`` with rolling COPs from the stance progress of its contact intervals (and, with
     ``toward_com``, a single-support fore-aft force pointing from the COP at the COM).
     """
@@ -558,12 +517,14 @@ def _rolling(sup: Support, cs: Sequence[ContactInterval], t: float,
         p = None if c is None else _stance_progress(c, t)
         if p is None:
             return sup
-        return _with(sup, s_single=rolling_fraction(p), toward_com=toward_com)
+        return _with(sup, s_single=rolling_fraction(p), toward_com=toward_com,
+                     cop_offsets=offsets)
     trail, lead = sup.feet
     pt, pl = _stance_progress(by_foot[trail], t), _stance_progress(by_foot[lead], t)
     if pt is None or pl is None:
         return sup
-    return _with(sup, s_trail=rolling_fraction(pt), s_lead=rolling_fraction(pl), fixed_cop=True)
+    return _with(sup, s_trail=rolling_fraction(pt), s_lead=rolling_fraction(pl), fixed_cop=True,
+                 cop_offsets=offsets)
 
 
 DS_DEFAULT = 0.12  # s: double-support duration assumed live until one has been seen
@@ -724,11 +685,13 @@ def estimate(
     cop: str = "moment",
     wrench_filter: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
     fore_aft: str = "dynamics",
+    cop_offset: Mapping[str, float] | None = None,
 ) -> GroundReactionResult:
     """Ground reaction and joint torques of a whole trial (arrays (T, 9), COORDINATES order).
 
     ``var``: per-frame variances (T, 9) of q, qd, qdd, or None (no kinematic uncertainty).
-    ``cop``, ``fore_aft``: see :func:`plan_support`. ``wrench_filter(t, wrenches)``: applied
+    ``cop``, ``fore_aft``, ``cop_offset``: see :func:`plan_support`.
+    ``wrench_filter(t, wrenches)``: applied
     to the total ground wrench (T, 3) before it is split (e.g. a zero-lag low-pass, which
     keeps soft-tissue and differentiation spikes of real kinematics out of the loads).
     """
@@ -743,7 +706,8 @@ def estimate(
     filtered = wrench_filter is not None
     if wrench_filter is not None:
         wr = wrench_filter(t, wr)
-    support = plan_support(t, wr, kins, intervals, wvar, timing_std, rule, cop, fore_aft)
+    support = plan_support(t, wr, kins, intervals, wvar, timing_std, rule, cop, fore_aft,
+                           cop_offset)
     frames = [
         frame_torques(
             biped,
@@ -766,3 +730,21 @@ def estimate(
         [f.loads for f in frames],
         support,
     )
+
+
+def foot_cop_offsets(result: GroundReactionResult, bias: float = 0.0) -> dict[str, float]:
+    """Per-foot offset (m) of the single-support COP the whole-body moment row gives
+    (``-My / Fz``) from the rolling COP, averaged over the trial, plus ``bias``: where each
+    foot's rolling COP should be moved. The moment row is too noisy to place the COP frame
+    by frame, but its mean per foot sees a foot the kinematics put a few cm off.
+    """
+    w = result.wrench
+    x_moment = -w[:, 2] / np.where(np.abs(w[:, 1]) > 1e-6, w[:, 1], np.nan)
+    out = {}
+    for foot in FEET:
+        d = [x_moment[k] - ld[foot].cop[0] for k, (ld, sup) in
+             enumerate(zip(result.loads, result.support, strict=True))
+             if not sup.double and sup.s_single is not None and foot in ld and w[k, 1] > 0]
+        d = [v for v in d if np.isfinite(v)]
+        out[foot] = float(np.mean(d)) + bias if d else 0.0
+    return out

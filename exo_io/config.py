@@ -14,7 +14,13 @@ from typing import Any
 import yaml
 
 from exo_core.errors import ConfigError
-from exo_dynamics.anthropometry import AnthropometryError, FootGeometry, Subject, make_subject
+from exo_dynamics.anthropometry import (
+    AnthropometryError,
+    FootGeometry,
+    Subject,
+    make_subject,
+    with_trunk,
+)
 from exo_dynamics.contact import Plate, PlateConfigError
 from exo_dynamics.knee_path import KneePath, KneePathError
 from exo_dynamics.model import Biped, ModelError, build_biped, load_biped
@@ -38,7 +44,9 @@ class GrfSettings:
     ``lowpass_hz`` on the total wrench, offline, see
     ``exo_pipeline.wearable_torques.estimate_torques``; ``cop_std`` (m), ``fore_aft_std`` and
     ``vertical_std`` (fractions of body weight): the estimated loads' model error, added to
-    the published torque std offline, see ``exo_pipeline.wearable_torques.LoadError``).
+    the published torque std offline, see ``exo_pipeline.wearable_torques.LoadError``;
+    ``cop_offset`` ``none`` | ``moment`` and ``cop_offset_bias`` (m): each foot's rolling COP
+    moved by its mean moment-row offset, see ``estimate_torques``).
     ``implausible``: a plate sample above ``plausibility.PEAK_BW`` body weights is used with
     a warning (``warn``) or rejected (``reject``).
     """
@@ -55,6 +63,8 @@ class GrfSettings:
     cop_std: float = 0.0
     fore_aft_std: float = 0.0
     vertical_std: float = 0.0
+    cop_offset: str = "none"
+    cop_offset_bias: float = 0.0
 
     def __post_init__(self) -> None:
         """Validate ``source``, ``split``, ``cop`` and ``lowpass_hz``."""
@@ -62,6 +72,10 @@ class GrfSettings:
             raise ConfigError(f"grf: implausible {self.implausible!r} (warn | reject)")
         if self.cop not in ("moment", "rolling"):
             raise ConfigError(f"grf: cop {self.cop!r} (moment | rolling)")
+        if self.cop_offset not in ("none", "moment"):
+            raise ConfigError(f"grf: cop_offset {self.cop_offset!r} (none | moment)")
+        if not isinstance(self.cop_offset_bias, int | float) or abs(self.cop_offset_bias) > 0.2:
+            raise ConfigError(f"grf: cop_offset_bias {self.cop_offset_bias!r}: m, within 0.2")
         if self.fore_aft not in ("dynamics", "toward_com"):
             raise ConfigError(f"grf: fore_aft {self.fore_aft!r} (dynamics | toward_com)")
         if not isinstance(self.lowpass_hz, int | float) or not 0.0 <= self.lowpass_hz <= 100.0:
@@ -183,7 +197,7 @@ def parse_config(raw: Mapping[str, Any] | None, source: str = "<dict>") -> Pipel
 
 
 _SUBJECT_KEYS = ("mass", "height", "table", "segments", "urdf", "foot", "hip_separation",
-                 "knee", "knee_path")
+                 "knee", "knee_path", "lumbar")
 
 
 def _subject(subj: Mapping[str, Any]) -> Subject:
@@ -210,6 +224,8 @@ def _subject(subj: Mapping[str, Any]) -> Subject:
         except KneePathError as exc:
             raise ConfigError(f"subject.{exc}") from None
         subject = replace(subject, knee_path=kp)
+    if subj.get("lumbar"):
+        subject = with_trunk(subject)
     return subject
 
 

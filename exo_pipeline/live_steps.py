@@ -1,7 +1,7 @@
 """The streaming sizing stage (no rclpy here), and the gait stage's names
 (:mod:`exo_pipeline.gait_step`) for the live nodes.
 
-The offline pipeline (:mod:`exo_pipeline.gait_outputs`, :mod:`exo_sizing.report`)
+The offline pipeline (:mod:`exo_pipeline.gait_outputs`, :mod:`exo_pipeline.sizing_outputs`)
 sees a whole trial; the steps take one inverse-dynamics frame at a time (time,
 coordinates, velocities, accelerations, torques, foot loads) and call the same detectors of
 :mod:`exo_sensors` in the same order, so that replaying the offline frames through them gives
@@ -36,13 +36,9 @@ import numpy as np
 from exo_core.names import COORDINATES, JOINTS
 from exo_pipeline.gait_step import FOOT, GaitFrame, GaitStep, foot_fz  # noqa: F401
 from exo_sensors import gait_events as ge
-from exo_sizing.actuator_sizing import (
-    JointStats,
-    SizingError,
-    SizingResult,
-    SizingSettings,
-    size_actuators,
-)
+from exo_sizing.catalogue import SizingError, SizingSettings
+from exo_sizing.selection import SizingResult, size_actuators
+from exo_sizing.statistics import JointStats
 from exo_sizing.streaming import (
     DemandChunk,
     StatsChunk,
@@ -223,7 +219,7 @@ def sizing_fields(res: SizingResult) -> dict[str, Any]:
     """
     from types import SimpleNamespace
 
-    from exo_sizing.report import fill_message
+    from exo_pipeline.sizing_outputs import fill_message
 
     return dict(vars(fill_message(SimpleNamespace(), res)))
 

@@ -33,6 +33,7 @@ from exo_msgs_py.convert import ESTIMATE_FIELDS
 from exo_pipeline import plausibility, wearable_torques
 from exo_pipeline.gait_outputs import gait_outputs, write_gait
 from exo_pipeline.sensor_inputs import ImuTrial, SensorInputs
+from exo_pipeline.sizing_outputs import write_result_sizing
 from exo_pipeline.steps import (
     InputStats,
     JointInput,
@@ -45,8 +46,9 @@ from exo_pipeline.steps import (
     plate_buffers,
     upstream_estimate,
 )
+from exo_pipeline.tf_outputs import write_ros_tools
+from exo_report.accounting import write_accounting
 from exo_sensors.joint_filter import Estimate, butterworth_states
-from exo_sizing.report import write_result_sizing
 
 JOINT_STATE = topics.JOINT_STATE_MSG
 ESTIMATE = topics.ESTIMATE_MSG
@@ -253,6 +255,16 @@ def estimate_states(
     return ests, notes
 
 
+def published(ests: list[Estimate]) -> list[Estimate]:
+    """The :data:`COORDINATES` part of each estimate: a lumbar joint's state enters the
+    dynamics but is not published (the contract's joint states have nine coordinates).
+    """
+    n = len(COORDINATES)
+    fields = ("q", "qd", "qdd", "var_q", "var_qd", "var_qdd")
+    return [e if len(e.q) == n else Estimate(e.t, *(getattr(e, f)[:n] for f in fields))
+            for e in ests]
+
+
 def process_trial(trial: Trial, cfg: PipelineConfig, show_progress: bool = False) -> Result:
     """Estimate joint states and torques for every kinematic frame of a loaded trial."""
     start = time.perf_counter()
@@ -273,12 +285,13 @@ def process_trial(trial: Trial, cfg: PipelineConfig, show_progress: bool = False
             yield k
 
     ests, notes = estimate_states(trial, cfg, progress)
+    shown = published(ests)
     mass = cfg.subject.mass
     notes += [f"warning: {w}" for w in plausibility.plate_warnings(trial.plates, mass)]
     if ests:
-        q = np.array([e.q for e in ests])
+        q = np.array([e.q for e in shown])
         notes += [f"warning: {w}" for w in plausibility.angle_warnings(q)]
-        qd = np.array([e.qd for e in ests])
+        qd = np.array([e.qd for e in shown])
         notes += [f"warning: {w}" for w in plausibility.rate_warnings(qd)]
     biped = cfg.biped()
     step = TorqueStep(biped, InverseDynamics(biped, cfg.plates), trial.plates)
@@ -307,7 +320,7 @@ def process_trial(trial: Trial, cfg: PipelineConfig, show_progress: bool = False
     tau, wearable = wearable_torques.apply(cfg, biped, ests, tau, notes, has_plates)
     tau[gated] = np.nan  # extrapolated angles: no torque, counted in the notes
     return Result(
-        ests, tau, trial.stats, dict(step.missing_plate), time.perf_counter() - start, notes,
+        shown, tau, trial.stats, dict(step.missing_plate), time.perf_counter() - start, notes,
         loads, wearable=wearable, ignored_topics=dict(trial.ignored_topics),
     )
 
@@ -392,6 +405,8 @@ def process_bag(
                 wearable_torques.write_uncertainty(w, res)
                 res.sizing = write_result_sizing(w, res)
                 write_gait(w, res.gait)
+                write_ros_tools(w, res, cfg.biped())  # /robot_description, /tf, foot wrenches
+                write_accounting(w, res)  # /diagnostics: the input accounting
         except BagError:
             raise
     if csv_dir is not None:

@@ -5,7 +5,7 @@ Publishes ``/exo/actuator_sizing`` (exo_msgs/ActuatorSizing, filled by
 of the frames so far (stamped with the stride's end, as ``exo process`` does), and once more
 over everything when the frames stop for ``idle_publish`` seconds (the end of a replayed bag:
 ``exo process``'s final message). The step is
-:class:`exo_pipeline.live_steps.SizingStep` over ``exo_sizing.actuator_sizing``.
+:class:`exo_pipeline.live_steps.SizingStep` over ``exo_sizing.selection``.
 
 Frames come from the inverse-dynamics node's topics (:mod:`exo_ros.frame_inputs`:
 ``/exo/joint_torques``, the estimate topic for the accelerations and, with force plates,
@@ -44,6 +44,7 @@ from exo_pipeline.live_steps import (
     sizing_fields,
     sizing_worker,
 )
+from exo_pipeline.sizing_outputs import DEFAULT_ACTUATORS
 from exo_pipeline.steps import is_input_error
 from exo_ros.base import ExoNode
 from exo_ros.diagnostics import OK, WARN
@@ -51,8 +52,7 @@ from exo_ros.frame_inputs import FrameConsumer
 from exo_ros.gait_phase_node import FRAMES, _time
 from exo_sensors import gait_events as ge
 from exo_sensors.joint_filter import Estimate
-from exo_sizing.actuator_sizing import load_actuators
-from exo_sizing.report import DEFAULT_ACTUATORS
+from exo_sizing.catalogue import load_actuators
 
 NAME = "exo_actuator_sizing"
 BEHIND = 2.0  # s: a worker this far behind the frames is reported (WARN)
@@ -121,7 +121,7 @@ class ActuatorSizingNode(FrameConsumer, ExoNode):
         self.stats.used[FRAMES] += 1
         self._last_frame, self._idle_done = (time.monotonic(), stamp), False
         if self.step is None:
-            self._batch.append((est.t, out.tau, est.qd, est.qdd, *fz))
+            self._batch.append((est.t, out.tau, est.qd, est.qdd, fz[0], fz[1]))
             return
         try:
             done = self.step.step(

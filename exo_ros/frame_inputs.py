@@ -163,4 +163,4 @@ class FrameConsumer:
             self.inputs.close()
             self.inputs = None
         self.monitor.expected = ()
-        return self.on_frame  # type: ignore[no-any-return]
+        return self.on_frame

@@ -1,32 +1,17 @@
 """Markers -> joint centres -> sagittal coordinates (seed 002's Helen Hayes set-up).
 
-Marker map (config ``markers:``; Helen Hayes is the default): pelvis RASI, LASI, SACR; per
-leg THI (thigh wand), KNE (lateral femoral epicondyle), TIB (tibia wand), ANK (lateral
-malleolus), HEE, TOE; a 16th marker (OFFSET) only breaks the left/right symmetry.
-
-* Pelvis frame: origin at the ASIS midpoint, y from RASI to LASI, x forward (SACR to the
-  origin, made orthogonal to y), z = x cross y.
-* Hip joint centre: Bell, Brand and Pedersen (1989), "Prediction of hip joint centre
-  location from external landmarks", Hum. Mov. Sci. 8:3-16: 30 % of the inter-ASIS
-  distance (IAD) distal, 14 % medial and 22 % posterior to each ASIS, in the pelvis frame.
-* Knee and ankle centres: seed 002 eq. 4, ``p = p_lateral + 0.5 * width * u``, ``u`` the
-  unit normal of the shank triangle KNE-TIB-ANK (its eqs. 1-3, Table 3), pointing medially
-  (toward the hip-centre midpoint); ``width`` is the measured knee or ankle width (lateral
-  marker centre to its medial mirror). The tibia wand must lie in the plane of the knee and
-  ankle markers (as labs align it); the thigh wand only labels the thigh.
-* Sagittal angles (x-z projection, DESIGN signs): thigh from hip->knee, shank from
-  knee->ankle, foot from HEE->TOE (markers at equal height above the sole), pelvis tilt from
-  SACR->ASIS midpoint; pelvis_x/z = midpoint of the hip centres.
-
-Occlusion: a NaN marker makes only the coordinates that need it NaN (the Kalman filter then
-predicts them). Offline, gaps up to ``max_gap`` s are first bridged per marker by a cubic
-spline through the valid samples around them; longer gaps stay NaN.
+Hip joint centres by Bell, Brand and Pedersen (1989) from the pelvis markers, knee and ankle
+centres from the lateral marker and half the measured joint width (seed 002 eq. 4), sagittal
+angles from the x-z projection of the segment lines. An occluded (NaN) marker blanks only
+the coordinates that need it; offline, short gaps are bridged per marker by a cubic spline.
+The marker map, the frames and the formulas: ``docs/pipeline.md``.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -80,14 +65,15 @@ class MarkerMap:
             if set(over) - set(ROLES):
                 raise MarkerError(f"markers.{key}: unknown roles {sorted(set(over) - set(ROLES))}")
             legs[side].update({str(k): str(v) for k, v in over.items()})
-        pelvis = tuple(str(n) for n in cfg.get("pelvis", base.pelvis))  # type: ignore[union-attr]
+        names: Any = cfg.get("pelvis", base.pelvis)
+        pelvis = tuple(str(n) for n in names)
         if len(pelvis) != 3:
             raise MarkerError("markers.pelvis: give [right ASIS, left ASIS, sacrum]")
         keys = ("knee_width", "ankle_width", "max_gap")
         vals = {k: float(cfg.get(k, getattr(base, k))) for k in keys}  # type: ignore[arg-type]
         if not all(np.isfinite(v) and v > 0 for v in vals.values()):
             raise MarkerError("markers: knee_width, ankle_width and max_gap must be positive")
-        return cls(pelvis, legs, **vals)  # type: ignore[arg-type]
+        return cls(pelvis, legs, **vals)
 
     @property
     def names(self) -> list[str]:
@@ -147,8 +133,8 @@ def reconstruct(mmap: MarkerMap, pos: Mapping[str, np.ndarray]) -> np.ndarray:
     pel = [get(n) for n in mmap.pelvis]
     hips: dict[str, np.ndarray] = {}
     tilt = None
-    if all(p is not None for p in pel):
-        rasi, lasi, sacr = pel  # type: ignore[misc]
+    rasi, lasi, sacr = pel
+    if rasi is not None and lasi is not None and sacr is not None:
         hips = hip_centres(rasi, lasi, sacr)
         fwd = 0.5 * (rasi + lasi) - sacr
         tilt = float(np.arctan2(fwd[2], fwd[0]))

@@ -1,14 +1,14 @@
 """Motor search over a stream of samples, one chunk at a time (pure numpy).
 
-:func:`exo_sizing.actuator_sizing.select_motor` looks at every sample each time it runs.
+:func:`exo_sizing.selection.select_motor` looks at every sample each time it runs.
 A live sizing after every stride over the last two minutes would redo that for every kept
-sample (about 50 us each at 1 kHz with ``config/actuators.yaml``). Every requirement of a
+sample. Every requirement of a
 (motor, ratio) pair is a sum, a maximum or a minimum over the samples, so here each chunk of
 samples is reduced once, when it is complete (:func:`demand_chunk`), and a selection over any
 run of consecutive chunks combines those reductions (:func:`select_chunks`): the cost of a
 sizing no longer grows with the history kept. The numbers are those of ``select_motor`` on
 the same samples, up to the order of the floating-point sums. The whole-record statistics
-(:func:`exo_sizing.actuator_sizing.joint_stats`) are combined the same way
+(:func:`exo_sizing.statistics.joint_stats`) are combined the same way
 (:func:`stats_chunk`, :func:`whole_stats`), except their percentiles, which need the samples.
 """
 
@@ -19,16 +19,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from exo_sizing.actuator_sizing import (
-    Arr,
-    JointStats,
-    Selection,
-    SizingError,
-    SizingSettings,
-    candidate,
-    choose,
-    interval_work,
-)
+from exo_sizing.catalogue import SizingError, SizingSettings
+from exo_sizing.selection import Arr, Selection, candidate, choose
+from exo_sizing.statistics import JointStats, empty_stats, interval_work
 
 
 @dataclass(frozen=True)
@@ -177,15 +170,15 @@ def whole_stats(chunks: Sequence[StatsChunk], t: Arr, tau: Arr, qd: Arr) -> list
     for j in range(first.shape[2]):
         k = np.flatnonzero(np.isfinite(first[:, 0, j]))  # chunks with finite samples
         if k.size == 0:
-            nan = float("nan")
-            out.append(JointStats(*([nan] * 14), duration=0.0))
+            out.append(empty_stats())
             continue
         a, b = last[k[:-1], :, j], first[k[1:], :, j]  # the joining intervals
         dt = b[:, 0] - a[:, 0]
         lead_pos, lead_neg = interval_work(a[:, 1] * a[:, 2], b[:, 1] * b[:, 2], dt)
-        energy = sum(chunks[i].energy[j] for i in k) + np.sum(0.5 * (a[:, 1]**2 + b[:, 1]**2) * dt)
-        pos_w = float(sum(chunks[i].pos[j] for i in k) + lead_pos.sum())
-        neg_w = float(sum(chunks[i].neg[j] for i in k) + lead_neg.sum())
+        ks = [int(i) for i in k]
+        energy = sum(chunks[i].energy[j] for i in ks) + np.sum(0.5 * (a[:, 1]**2 + b[:, 1]**2) * dt)
+        pos_w = float(sum(chunks[i].pos[j] for i in ks) + lead_pos.sum())
+        neg_w = float(sum(chunks[i].neg[j] for i in ks) + lead_neg.sum())
         span = float(last[k[-1], 0, j] - first[k[0], 0, j])
         x, v = np.abs(tau[:, j]), np.abs(qd[:, j])
         ok = np.isfinite(t) & np.isfinite(x) & np.isfinite(v)

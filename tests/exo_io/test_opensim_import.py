@@ -21,15 +21,15 @@ import pytest
 import yaml
 
 from exo_cli import main as cli
-from exo_dynamics.model import COORDINATES
+from exo_core.names import COORDINATES
 from exo_io.bag_out import InputError
 from exo_io.bagio import read_bag
 from exo_io.config import load_config, parse_config
 from exo_io.opensim_import import import_opensim, read_loads
 from exo_io.osim_subject import OsimError, osim_subject, read_osim
 from exo_pipeline.offline import process_bag
-from exo_pipeline.opensim import JOINT_COLUMNS, data_dir, planar_mapping, read_table
-from exo_pipeline.opensim import read_osim as read_osim_planar
+from validation.opensim_subject01 import JOINT_COLUMNS, data_dir, planar_mapping, read_table
+from validation.opensim_subject01 import read_osim as read_osim_planar
 
 DATA = data_dir()
 REPO = Path(__file__).resolve().parents[2]

@@ -18,14 +18,14 @@ import numpy as np
 import pytest
 
 from exo_io.config import parse_config
+from exo_pipeline import sizing_outputs as sr
 from exo_pipeline.gait_outputs import gait_outputs, kinematic_events
 from exo_pipeline.gait_step import foot_fz, replay_gait
 from exo_pipeline.live_steps import replay_sizing, sizing_fields
 from exo_pipeline.offline import load_trial, process_trial
 from exo_sensors import gait_events as ge
 from exo_sensors import gait_phase as gp
-from exo_sizing import report as sr
-from exo_sizing.actuator_sizing import load_actuators
+from exo_sizing.catalogue import load_actuators
 
 ROOT = Path(__file__).resolve().parents[2]
 BAG = ROOT / "bags" / "walk_5kmh"

@@ -27,6 +27,7 @@ from sensor_msgs.msg import JointState  # noqa: E402
 
 from exo_io.config import parse_config  # noqa: E402
 from exo_msgs_py import topics  # noqa: E402
+from exo_pipeline import sizing_outputs as sr  # noqa: E402
 from exo_pipeline.gait_outputs import gait_outputs  # noqa: E402
 from exo_pipeline.gait_step import foot_fz, replay_gait  # noqa: E402
 from exo_pipeline.live_steps import replay_sizing, sizing_fields  # noqa: E402
@@ -37,8 +38,7 @@ from exo_ros.suite import Suite  # noqa: E402
 from exo_sensors import gait_events as ge  # noqa: E402
 from exo_sensors import gait_phase as gp  # noqa: E402
 from exo_sensors.gait_events import SOURCE_FORCEPLATE  # noqa: E402
-from exo_sizing import report as sr  # noqa: E402
-from exo_sizing.actuator_sizing import load_actuators  # noqa: E402
+from exo_sizing.catalogue import load_actuators  # noqa: E402
 
 from .conftest import by_name, collect  # noqa: E402
 

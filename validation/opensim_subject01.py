@@ -1,37 +1,15 @@
 """OpenSim files (.mot/.sto, GRF, .osim) read into the project's model, and the comparison of
-the project's inverse dynamics with OpenSim's on the example walking trial ``subject01``.
+the project's inverse dynamics with OpenSim's on the example walking trial ``subject01``:
+an external, published reference for the torques on real data.
 
 Data: OpenSim's Gait10dof18musc example (opensim-org/opensim-models, CC BY 3.0; data by
 J. Higginson and C. John, University of Delaware, John et al. 2012, CMBBE; OpenSim: Delp et al.
 2007, Seth et al. 2018), shipped in ``validation/opensim_subject01_walk/`` (its ``SOURCE.md``:
-provenance, licence, checksums).
-
-Conventions. OpenSim ground: X forward, Y up, Z right; REP-103 ``world``: x = X, y = -Z,
-z = Y (a proper rotation, so cross products carry over). A rotation about OpenSim's +Z is a
-rotation about REP-103 -y, the axis of the project's pelvis_tilt, hip and ankle, so
-``pelvis_tilt``, ``hip_flexion`` and ``ankle_angle`` keep their sign and the knee is
-``knee = -knee_angle``.
-
-Model mapping (planar, 9 coordinates). HAT = pelvis + torso welded at a fixed lumbar angle
-(the trial's mean by default); shank = tibia; foot = talus + calcn + toes (welded in OpenSim
-too). The project's HAT centre of mass lies on the pelvis z axis, OpenSim's lies ahead of it,
-so the project's pelvis frame is turned by ``tilt_offset`` against OpenSim's: project
-``pelvis_tilt = tilt + tilt_offset`` and ``hip = hip_flexion - tilt_offset``. Segment angles
-(thigh = pelvis_tilt + hip) are unchanged and so are the generalized forces: the mapping is
-exact for the rigid HAT. The thigh frame is turned by ``thigh_offset`` (-0.65 deg) onto the
-hip-knee line at knee_angle = 0 (added to hips and knees; exact but for the femur COM's 2 mm
-off that line). The pelvis translations are moved from OpenSim's pelvis origin to the
-hip-centre midpoint. The foot COM is exact (the project's toe point is placed on the line
-through it); heel/toe/sole frames are approximate (unused with fixed plate feet).
-
-What remains different from OpenSim is the knee: a fixed centre here, a tibia origin that
-translates with knee_angle (Yamaguchi-Zajac CustomJoint, up to about 1 cm) there. Emulating it
-(``compare_subject01(knee="moving")``) reproduces OpenSim's moments to 0.02 N m RMS with
-OpenSim's filter, so it accounts for the whole difference. The product's version of that
-knee is ``subject.knee: osim`` (:mod:`exo_dynamics.knee_path`, written by
-``exo import opensim`` / ``exo config --from-osim``, :mod:`exo_io.osim_subject`). The lumbar
-joint moves the pelvis residuals only: in a floating-base RNEA a joint's torque depends on its
-distal subtree alone.
+provenance, licence, checksums). OpenSim's axes become REP-103 ``world`` (x = X, y = -Z,
+z = Y) and its segments are mapped onto the planar model by constant frame offsets, exact for
+the rigid HAT; what remains different is OpenSim's translating knee, which
+``compare_subject01(knee="moving")`` emulates. The mapping and the results:
+``docs/accuracy.md`` (Validation against OpenSim).
 """
 
 from __future__ import annotations
@@ -46,14 +24,14 @@ import pinocchio as pin
 from scipy.interpolate import CubicSpline
 
 from exo_core import names
-from exo_core.errors import ExoError
 from exo_core.names import COORDINATES, FEET
 from exo_dynamics import ground_reaction as gr
-from exo_dynamics.anthropometry import FootGeometry, Subject, make_subject
+from exo_dynamics.anthropometry import FootGeometry, PlanarBody, Subject, Trunk, make_subject
 from exo_dynamics.contact import Plate
 from exo_dynamics.inverse_dynamics import InverseDynamics, rnea_with_loads
 from exo_dynamics.model import FOOT_FRAMES, Biped, build_biped
 from exo_dynamics.urdf import subject_urdf
+from exo_io.opensim_tables import OpenSimError, Table, read_table
 from exo_pipeline import wearable_torques
 from exo_sensors.joint_filter import butterworth_states
 
@@ -77,66 +55,8 @@ RIGHT_STANCE = (0.618, 1.410)  # s, SOURCE.md gait events (vertical force > 20 N
 WINDOW = (0.5, 2.0)  # s, comparison window clear of the filter edges
 
 
-class OpenSimError(ExoError, ValueError):
-    """Raised for an OpenSim file that cannot be read or lacks what the mapping needs."""
-
-
-# --------------------------------------------------------------------------- .mot / .sto
-
-
 @dataclass(frozen=True)
-class Table:
-    """An OpenSim storage table: header key/values, column labels and the data (rows, cols)."""
-
-    header: dict[str, str]
-    labels: tuple[str, ...]
-    data: np.ndarray
-
-    @property
-    def time(self) -> np.ndarray:
-        """The ``time`` column (s)."""
-        return self["time"]
-
-    @property
-    def in_degrees(self) -> bool:
-        """True when the header says the angles are in degrees."""
-        return self.header.get("inDegrees", "no").strip().lower() == "yes"
-
-    def __getitem__(self, label: str) -> np.ndarray:
-        try:
-            return self.data[:, self.labels.index(label)]
-        except ValueError:
-            raise OpenSimError(f"no column {label!r}; columns: {self.labels}") from None
-
-
-def read_table(path: str | Path) -> Table:
-    """Read an OpenSim .mot/.sto file: header lines up to ``endheader``, then a tab- or
-    space-separated table whose first line holds the column labels.
-    """
-    lines = Path(path).read_text(encoding="utf-8").splitlines()
-    ends = [i for i, line in enumerate(lines) if line.strip().lower() == "endheader"]
-    if not ends:
-        raise OpenSimError(f"{path}: no 'endheader' line")
-    header: dict[str, str] = {}
-    for line in lines[:ends[0]]:
-        key, eq, val = line.partition("=")
-        if eq:
-            header[key.strip()] = val.strip()
-    body = [ln for ln in lines[ends[0] + 1:] if ln.strip()]
-    if not body:
-        raise OpenSimError(f"{path}: no column labels after 'endheader'")
-    labels = tuple(body[0].split())
-    try:
-        data = np.array([[float(x) for x in ln.split()] for ln in body[1:]], dtype=float)
-    except ValueError as exc:
-        raise OpenSimError(f"{path}: non-numeric value in the table ({exc})") from None
-    if data.ndim != 2 or data.shape[1] != len(labels):
-        raise OpenSimError(f"{path}: rows do not have {len(labels)} columns")
-    return Table(header, labels, data)
-
-
-@dataclass(frozen=True)
-class FootLoad:
+class OpenSimGrf:
     """One foot's ground reaction in OpenSim ground axes: force on the body (N), centre of
     pressure (m) and free torque (N m), each (T, 3).
     """
@@ -147,14 +67,14 @@ class FootLoad:
     torque: np.ndarray
 
 
-def read_grf(path: str | Path) -> dict[str, FootLoad]:
+def read_grf(path: str | Path) -> dict[str, OpenSimGrf]:
     """Read the GRF .mot; ``ground_*`` columns are the right foot, ``1_ground_*`` the left."""
     table = read_table(path)
     out = {}
     for foot, pre in GRF_PREFIX.items():
         cols = {k: np.column_stack([table[f"{pre}{k}{a}"] for a in "xyz"])
                 for k in ("force_v", "force_p", "torque_")}
-        out[foot] = FootLoad(table.time, cols["force_v"], cols["force_p"], cols["torque_"])
+        out[foot] = OpenSimGrf(table.time, cols["force_v"], cols["force_p"], cols["torque_"])
     return out
 
 
@@ -277,9 +197,11 @@ class PlanarMapping:
     foot_com: np.ndarray
 
 
-def planar_mapping(osim: OsimModel, lumbar: float = 0.0) -> PlanarMapping:
+def planar_mapping(osim: OsimModel, lumbar: float = 0.0, trunk: bool = False) -> PlanarMapping:
     """Build the project's :class:`Subject` from the OpenSim model, torso welded at ``lumbar``
-    (rad, lumbar_extension).
+    (rad, lumbar_extension). ``trunk``: pelvis and torso on a lumbar joint instead, the
+    project's ``lumbar`` coordinate being lumbar_extension - ``lumbar`` (at zero the two
+    bodies are the welded HAT exactly).
     """
     b = osim.bodies
     hip = osim.hip_in_pelvis[:2]  # the hip midpoint has the hips' X and Y, and Z = 0
@@ -323,6 +245,17 @@ def planar_mapping(osim: OsimModel, lumbar: float = 0.0) -> PlanarMapping:
     subject = replace(subject, foot=FootGeometry(heel_x=float(calcn[0]), toe_x=toe_x,
                                                  sole_z=sole_z),
                       hip_separation=float(2 * abs(osim.hip_in_pelvis[2])))
+    if trunk:
+        to_project = _rot2(-tilt_offset)  # OpenSim pelvis frame -> the project's
+        torso_c = to_project @ _rot2(lumbar) @ b["torso"].com[:2]
+        pelvis_c = to_project @ (b["pelvis"].com[:2] - hip)
+        subject = replace(subject, trunk=Trunk(
+            PlanarBody(b["pelvis"].mass, (float(pelvis_c[0]), float(pelvis_c[1])),
+                       float(b["pelvis"].inertia[2])),
+            PlanarBody(b["torso"].mass, (float(torso_c[0]), float(torso_c[1])),
+                       float(b["torso"].inertia[2])),
+            tuple(float(x) for x in to_project @ (osim.back_in_pelvis[:2] - hip)),
+        ))
     return PlanarMapping(subject, osim, lumbar, tilt_offset, thigh_offset, hat_c, foot_c)
 
 
@@ -330,7 +263,9 @@ def planar_mapping(osim: OsimModel, lumbar: float = 0.0) -> PlanarMapping:
 
 
 def ik_coordinates(ik: Table, mapping: PlanarMapping) -> np.ndarray:
-    """OpenSim IK coordinates -> the project's (T, 9) in :data:`COORDINATES` order (m, rad)."""
+    """OpenSim IK coordinates -> the project's (T, 9) in :data:`COORDINATES` order (m, rad);
+    (T, 10) with the ``lumbar`` coordinate last when the mapping has a trunk.
+    """
     deg = np.pi / 180.0 if ik.in_degrees else 1.0
     tilt = ik["pelvis_tilt"] * deg
     hip = mapping.osim.hip_in_pelvis[:2]
@@ -346,7 +281,11 @@ def ik_coordinates(ik: Table, mapping: PlanarMapping) -> np.ndarray:
                             + mapping.thigh_offset)
         q[f"knee_{side}"] = -ik[f"knee_angle_{side}"] * deg + mapping.thigh_offset
         q[f"ankle_{side}"] = ik[f"ankle_angle_{side}"] * deg
-    return np.column_stack([q[name] for name in COORDINATES])
+    names = list(COORDINATES)
+    if mapping.subject.trunk is not None:
+        q["lumbar"] = ik["lumbar_extension"] * deg - mapping.lumbar
+        names.append("lumbar")
+    return np.column_stack([q[name] for name in names])
 
 
 def virtual_plates(threshold: float = 1e-6) -> dict[str, Plate]:
@@ -359,7 +298,7 @@ def virtual_plates(threshold: float = 1e-6) -> dict[str, Plate]:
 
 
 def plate_wrenches(
-    grf: dict[str, FootLoad], t: np.ndarray,
+    grf: dict[str, OpenSimGrf], t: np.ndarray,
 ) -> list[dict[str, tuple[np.ndarray, np.ndarray]]]:
     """GRF interpolated (linearly) to times ``t``, as each virtual plate's (force on the body,
     moment about the world origin) in REP-103 axes, one dict per time.
@@ -400,13 +339,14 @@ class TrialResult:
 
 def _trial_inputs(
     folder: Path, cutoff_hz: float, lumbar: float | None, order: int, thigh_offset: bool = True,
+    trunk: bool = False,
 ) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray], list, PlanarMapping]:
     ik = read_table(folder / "subject01_walk_IK.mot")
     osim = read_osim(folder / "subject01.osim")
     deg = np.pi / 180.0 if ik.in_degrees else 1.0
     if lumbar is None:
         lumbar = float(np.mean(ik["lumbar_extension"]) * deg)
-    mapping = planar_mapping(osim, lumbar)
+    mapping = planar_mapping(osim, lumbar, trunk)
     if not thigh_offset:
         mapping = replace(mapping, thigh_offset=0.0)
     t = ik.time
@@ -595,7 +535,7 @@ GRAVITY = names.GRAVITY
 
 
 def plate_intervals(
-    grf: dict[str, FootLoad], threshold: float = CONTACT_THRESHOLD,
+    grf: dict[str, OpenSimGrf], threshold: float = CONTACT_THRESHOLD,
 ) -> list[gr.ContactInterval]:
     """Stance intervals from the plates: vertical force above ``threshold`` (N)."""
     events = []
@@ -607,7 +547,7 @@ def plate_intervals(
 
 
 def double_support_share(
-    grf: dict[str, FootLoad], taus: tuple[float, ...] = DS_TAUS,
+    grf: dict[str, OpenSimGrf], taus: tuple[float, ...] = DS_TAUS,
     threshold: float = CONTACT_THRESHOLD,
 ) -> dict[str, np.ndarray]:
     """The trailing foot's measured vertical force through each complete double support.
@@ -713,11 +653,17 @@ class EstimatedGrfComparison:
         """N."""
         return self.body_mass * GRAVITY
 
+    def hip_knee(self, phase: str = "all") -> float:
+        """RMS over hips and knees of the RMSE against OpenSim, N m/kg."""
+        joints = ("hip_r", "knee_r", "hip_l", "knee_l")
+        return float(np.sqrt(np.mean([self.moment[j, phase] ** 2 for j in joints]))
+                     / self.body_mass)
+
 
 def compare_subject01_estimated_grf(
     contact: str = "plates", rule: str = "ren", total: str = "estimated",
     folder: str | Path | None = None, window: tuple[float, float] = WINDOW,
-    cutoff_hz: float = 6.0, order: int = 6,
+    cutoff_hz: float = 6.0, order: int = 6, trunk: bool = False,
 ) -> EstimatedGrfComparison:
     """Ground reaction from the kinematics alone (:func:`exo_dynamics.ground_reaction.estimate`)
     on subject01 with the plate-based comparison's kinematics, against the measured GRF,
@@ -729,12 +675,15 @@ def compare_subject01_estimated_grf(
     or the diagnostics ``"measured"`` (the plates' total: split error only) and ``"lumbar"``
     (base rows plus the torso's lumbar motion, :func:`_lumbar_wrench`). Frames: ``window``,
     less those where the plates' total vertical force misses that of the base rows by over a
-    quarter of body weight (a foot loaded off the plates).
+    quarter of body weight (a foot loaded off the plates). ``trunk``: the model with a lumbar
+    joint, driven by the IK's ``lumbar_extension`` (filtered as the other coordinates).
     """
     if contact not in CONTACT_SOURCES or total not in TOTALS:
         raise ValueError(f"contact in {CONTACT_SOURCES}, total in {TOTALS}")
+    if trunk and total == "lumbar":
+        raise ValueError("total='lumbar' adds the torso's motion to a welded trunk: not with trunk")
     folder = Path(folder) if folder is not None else data_dir()
-    t, states, wrenches, mapping = _trial_inputs(folder, cutoff_hz, None, order)
+    t, states, wrenches, mapping = _trial_inputs(folder, cutoff_hz, None, order, trunk=trunk)
     biped = build_biped(mapping.subject)
     grf = read_grf(folder / "subject01_walk_grf.mot")
     if contact == "plates":
