@@ -7,7 +7,10 @@ over everything when the frames stop for ``idle_publish`` seconds (the end of a 
 ``exo process``'s final message). The step is
 :class:`exo_pipeline.live_steps.SizingStep` over ``exo_sizing.selection``.
 
-Frames come in-process from the inverse-dynamics node (``exo run`` wires :meth:`on_frame`).
+Frames come from the inverse-dynamics node's topics (:mod:`exo_ros.frame_inputs`:
+``/exo/joint_torques``, the estimate topic for the accelerations and, with force plates,
+``/exo/ground_reaction/<foot>``), or in-process when ``exo run`` composes it with
+``--frames in_process`` (the default; :meth:`take_frames`).
 The step reduces each second of frames once (motor search and statistics) and sizes the
 frames kept after every stride (about 40 ms a stride with a full 120-s history and
 ``config/actuators.yaml``; ``bench/sizing_cost.py``), too long for the executor that carries
@@ -45,6 +48,7 @@ from exo_pipeline.sizing_outputs import DEFAULT_ACTUATORS
 from exo_pipeline.steps import is_input_error
 from exo_ros.base import ExoNode
 from exo_ros.diagnostics import OK, WARN
+from exo_ros.frame_inputs import FrameConsumer
 from exo_ros.gait_phase_node import FRAMES, _time
 from exo_sensors import gait_events as ge
 from exo_sensors.joint_filter import Estimate
@@ -54,7 +58,7 @@ NAME = "exo_actuator_sizing"
 BEHIND = 2.0  # s: a worker this far behind the frames is reported (WARN)
 
 
-class ActuatorSizingNode(ExoNode):
+class ActuatorSizingNode(FrameConsumer, ExoNode):
     """Actuator requirements and motor choice from the inverse-dynamics frames."""
 
     def __init__(self, config: Mapping[str, Any] | None = None, **kwargs: Any) -> None:
@@ -108,6 +112,7 @@ class ActuatorSizingNode(ExoNode):
         else:
             self.step = SizingStep(self.settings, history)
         self.create_timer(period, self._tick)
+        self.subscribe_frames(accelerations=True)
 
     def on_frame(self, est: Estimate, out: TorqueResult, stamp: Any) -> None:
         """Queue one frame for the sizing step (inline mode: step it now)."""
@@ -216,4 +221,13 @@ class ActuatorSizingNode(ExoNode):
         ok = s["fits"] == s["joints"]
         values = [(k, str(v)) for k, v in s.items()]
         values += [*worker, ("sizings published", str(self.published))]
+        if self.inputs is not None:
+            values.append(("frames incomplete (dropped)", str(self.inputs.join.dropped)))
         return OK if ok else WARN, "ok" if ok else f"a motor fits {s['fits']}/{s['joints']}", values
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``exo-actuator-sizing`` (``exo node actuator_sizing``): this node alone."""
+    from exo_ros.commands import node_main
+
+    return node_main("actuator_sizing", argv)
