@@ -47,16 +47,16 @@ _TYPES = {
 }
 
 
+def _keep_last(depth: int, reliability: ReliabilityPolicy) -> QoSProfile:
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=reliability,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
 def sensor_qos(depth: int) -> QoSProfile:
     """Sensor-data QoS (best effort, volatile, keep last ``depth``): a late sample is worth
     less than the next one, and a slow subscriber must never stall the sensor driver.
     """
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST,
-        depth=depth,
-        reliability=ReliabilityPolicy.BEST_EFFORT,
-        durability=DurabilityPolicy.VOLATILE,
-    )
+    return _keep_last(depth, ReliabilityPolicy.BEST_EFFORT)
 
 
 def output_qos(depth: int) -> QoSProfile:
@@ -64,12 +64,7 @@ def output_qos(depth: int) -> QoSProfile:
     recorders that must see every sample; a reliable publisher also serves best-effort
     subscribers.
     """
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST,
-        depth=depth,
-        reliability=ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.VOLATILE,
-    )
+    return _keep_last(depth, ReliabilityPolicy.RELIABLE)
 
 
 def stamp_seconds(stamp: Any) -> float:

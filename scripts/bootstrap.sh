@@ -5,14 +5,12 @@
 #
 # Environment: EXO_PYTHON=/path/to/python3.12 overrides the interpreter search;
 #              VENV=<dir> overrides the venv location (default: <repo>/.venv).
-set -euo pipefail
+TAG=bootstrap
+# shellcheck source=scripts/common.sh
+source "$(dirname "${BASH_SOURCE[0]}")/common.sh"
 
-ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-VENV="$(realpath -m "${VENV:-$ROOT/.venv}")"
 STAMP="$VENV/.exo-stamp"
 
-log() { printf '[bootstrap] %s\n' "$*" >&2; }
-die() { printf '[bootstrap] ERROR: %s\n' "$*" >&2; exit 1; }
 
 is_py312() {
     # True if "$1" runs and is CPython 3.12.

@@ -4,13 +4,11 @@
 # actuators.yaml, the demo bag, the .msg files) must come from the installed package.
 # Usage: scripts/wheel_check.sh   (uses .venv's Python 3.12; make venv first)
 # Environment: VENV=<dir> the project venv (default <repo>/.venv); KEEP=1 keeps the temp dir.
-set -euo pipefail
+TAG=wheel_check
+# shellcheck source=scripts/common.sh
+source "$(dirname "${BASH_SOURCE[0]}")/common.sh"
 
-ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-VENV="$(realpath -m "${VENV:-$ROOT/.venv}")"
 PY="$VENV/bin/python"
-log() { printf '[wheel_check] %s\n' "$*" >&2; }
-die() { printf '[wheel_check] ERROR: %s\n' "$*" >&2; exit 1; }
 
 [ -x "$PY" ] || die "no $PY: run 'make venv' first"
 TMP="$(mktemp -d /tmp/exo-wheel-check.XXXXXX)"

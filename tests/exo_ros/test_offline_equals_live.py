@@ -22,8 +22,6 @@ import numpy as np
 import pytest
 
 rclpy = pytest.importorskip("rclpy")
-from exo_msgs.msg import ActuatorSizing, GaitEvent, GaitPhase, JointStateEstimate  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
 
 from exo_io.config import parse_config  # noqa: E402
 from exo_msgs_py import topics  # noqa: E402
@@ -34,6 +32,7 @@ from exo_pipeline.live_steps import replay_sizing, sizing_fields  # noqa: E402
 from exo_pipeline.offline import load_trial, process_trial  # noqa: E402
 from exo_ros.base import stamp_seconds  # noqa: E402
 from exo_ros.play import Player, read_raw  # noqa: E402
+from exo_ros.pytest_plugin import exo_outputs  # noqa: E402
 from exo_ros.suite import Suite  # noqa: E402
 from exo_sensors import gait_events as ge  # noqa: E402
 from exo_sensors import gait_phase as gp  # noqa: E402
@@ -43,14 +42,7 @@ from exo_sizing.catalogue import load_actuators  # noqa: E402
 from .conftest import by_name, collect  # noqa: E402
 
 TOL = 1e-9
-OUTPUTS = {
-    topics.JOINT_STATES: JointState,
-    topics.JOINT_STATE_ESTIMATE: JointStateEstimate,
-    topics.JOINT_TORQUES: JointState,
-    topics.GAIT_EVENTS: GaitEvent,
-    topics.GAIT_PHASE: GaitPhase,
-    topics.ACTUATOR_SIZING: ActuatorSizing,
-}
+OUTPUTS = {t: m for t, m in exo_outputs().items() if t != topics.DIAGNOSTICS}
 SIZING_FLOATS = (
     "peak_torque", "rms_torque", "peak_speed", "peak_power", "positive_work_per_cycle",
     "negative_work_per_cycle", "required_continuous_torque", "required_peak_torque",
