@@ -96,7 +96,8 @@ def _node_parser(p: argparse.ArgumentParser, name: str | None = None) -> None:
     else:
         p.set_defaults(name=name)
     p.add_argument("--config", required=True, help="pipeline YAML (or ros__parameters file)")
-    p.add_argument("--executor", choices=("events", "single"), default="events")
+    p.add_argument("--executor", choices=("events", "single"), default="events",
+                   help="rclpy executor the node spins on")
     p.add_argument("--duration", type=cli_args.positive, help="stop after this many seconds")
     _common(p)
     p.add_argument(

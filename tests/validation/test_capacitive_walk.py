@@ -407,7 +407,7 @@ def test_live_node_publishes_the_reinitialisation(bags: dict[str, Path],
             for seg, r in rs.items():
                 reading = _flip(trial.sensors.mounts[seg], r) if k == 0 and seg == "foot_r" else r
                 node.on_imu(seg, _imu_message(t, reading))
-        node._fuse()
+        node._fuse(node.imu_steps.flush())  # the last, still pending step
         health = node.publish_diagnostics().status[1]
         values = {kv.key: kv.value for kv in health.values}
         print(health.message, values)
