@@ -14,6 +14,7 @@ tables come from the true contact timing. ``pytest -s`` prints the report tables
 
 from __future__ import annotations
 
+import os
 from functools import cache
 from pathlib import Path
 
@@ -167,6 +168,8 @@ def test_rmse_table(speed: float) -> None:
                 for path, live in (("true", False), ("rts", False), ("imu", False), ("imu", True),
                                    ("imu_rts", False))]
     variants += [("true", "ren_vertical", False)] * (speed == 5.0)
+    if not os.environ.get("EXO_WEARABLE_TABLE"):  # the asserted rows only; =1 prints them all
+        variants = [v for v in variants if (v[0], v[1] + " live" * v[2]) in CLAIMS]
     for path, rule, live in variants:
         r = run(speed, path, rule, live)
         err = r["res"].tau - r["truth"]
