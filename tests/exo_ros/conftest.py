@@ -24,8 +24,26 @@ CONFIG = ROOT / "config" / "demo.yaml"
 demo_raw = demo_config
 """config/demo.yaml with the causal filter the live nodes run."""
 
-__all__ = ["BAG", "CONFIG", "by_name", "collect", "demo_raw", "lockstep", "spin_for",
-           "spin_until", "wait_matched"]
+__all__ = ["BAG", "CONFIG", "by_name", "collect", "demo_raw", "feed_in_lockstep", "lockstep",
+           "spin_for", "spin_until", "wait_matched"]
+
+
+def feed_in_lockstep(suite, driver, bag, cfg) -> None:
+    """Publish a bag's measured joint states and plate wrenches into the suite's joint-state
+    and inverse-dynamics nodes (``suite.nodes``), each message once its node counted the last.
+    """
+    from exo_msgs_py import topics
+    from exo_ros.play import Player, read_raw
+
+    joint, dyn = suite.nodes
+    consumers = {topics.JOINT_STATES_MEASURED: joint}
+    consumers.update({topics.forceplate_wrench(p): dyn for p in cfg.plates})
+    messages = [m for m in read_raw(bag) if m.topic in consumers]
+    player = Player(driver)
+    first = {m.topic: m for m in messages}
+    pubs = [player.publisher(m.topic, m.msgtype) for m in first.values()]
+    assert wait_matched(suite.executor, [*set(pubs), dyn.pub])
+    lockstep(suite.executor, player, messages, consumers)
 
 
 @pytest.fixture(name="demo_config")

@@ -33,7 +33,6 @@ from exo_io.config import parse_config  # noqa: E402
 from exo_msgs_py import topics  # noqa: E402
 from exo_pipeline.offline import load_trial, process_trial  # noqa: E402
 from exo_ros.base import stamp_seconds  # noqa: E402
-from exo_ros.play import Player, read_raw  # noqa: E402
 from exo_ros.suite import Suite  # noqa: E402
 from exo_sim.gait_reference import normal_gait  # noqa: E402
 from exo_sim.walk import sample_trial, treadmill_kinematics  # noqa: E402
@@ -85,7 +84,7 @@ def replay(tmp_path_factory):
     """Offline result and the live suite's outputs on the bag."""
     from rclpy.context import Context
 
-    from .conftest import lockstep, spin_until, wait_matched
+    from .conftest import feed_in_lockstep, spin_until
 
     bag = tmp_path_factory.mktemp("plates") / "late_plates"
     facts = _write_bag(bag)
@@ -98,20 +97,13 @@ def replay(tmp_path_factory):
     ctx = Context()
     rclpy.init(context=ctx)
     suite = Suite(raw, ctx, "events", only=("joint_state", "inverse_dynamics"))
-    joint, dyn = suite.nodes
+    dyn = suite.nodes[1]
     dyn.plate_timeout = 30.0  # wait for data, however slow the machine
     driver = rclpy.create_node("exo_test_driver_plates", context=ctx)
     suite.executor.add_node(driver)
     got = collect(driver, {topics.JOINT_TORQUES: JointState})
     try:
-        consumers = {topics.JOINT_STATES_MEASURED: joint}
-        consumers.update({topics.forceplate_wrench(p): dyn for p in cfg.plates})
-        messages = [m for m in read_raw(bag) if m.topic in consumers]
-        player = Player(driver)
-        first = {m.topic: m for m in messages}
-        pubs = [player.publisher(m.topic, m.msgtype) for m in first.values()]
-        assert wait_matched(suite.executor, [*set(pubs), dyn.pub])
-        lockstep(suite.executor, player, messages, consumers)
+        feed_in_lockstep(suite, driver, bag, cfg)
         n = offline.frames
         assert spin_until(suite.executor, lambda: len(got[topics.JOINT_TORQUES]) >= n, 60.0)
     finally:

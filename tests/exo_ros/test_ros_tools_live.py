@@ -19,7 +19,6 @@ from exo_msgs_py import topics  # noqa: E402
 from exo_pipeline import tf_outputs as tfo  # noqa: E402
 from exo_pipeline.offline import load_trial, process_trial  # noqa: E402
 from exo_ros.base import stamp_seconds  # noqa: E402
-from exo_ros.play import Player, read_raw  # noqa: E402
 from exo_ros.ros_tools import LATCHED  # noqa: E402
 from exo_ros.suite import Suite  # noqa: E402
 from exo_sim.walk_bag import SynthSettings, write_synthetic  # noqa: E402
@@ -33,7 +32,7 @@ TOL = 1e-9  # the same kinematics and code live and offline: round-off only
 def replay(tmp_path_factory):
     from rclpy.context import Context
 
-    from .conftest import lockstep, spin_until, wait_matched
+    from .conftest import feed_in_lockstep, spin_until
 
     bag = tmp_path_factory.mktemp("ros_tools") / "walk"
     write_synthetic(bag, SynthSettings(duration=1.5, seed=11))
@@ -43,7 +42,7 @@ def replay(tmp_path_factory):
     ctx = Context()
     rclpy.init(context=ctx)
     suite = Suite(raw, ctx, "events", only=("joint_state", "inverse_dynamics"))
-    joint, dyn = suite.nodes
+    dyn = suite.nodes[1]
     dyn.plate_timeout = 30.0
     driver = rclpy.create_node("exo_test_driver_ros_tools", context=ctx)
     suite.executor.add_node(driver)
@@ -54,14 +53,7 @@ def replay(tmp_path_factory):
     late: list = []  # subscribed after the description went out: latched delivery
     driver.create_subscription(String, tfo.ROBOT_DESCRIPTION, late.append, LATCHED)
     try:
-        consumers = {topics.JOINT_STATES_MEASURED: joint}
-        consumers.update({topics.forceplate_wrench(p): dyn for p in cfg.plates})
-        messages = [m for m in read_raw(bag) if m.topic in consumers]
-        player = Player(driver)
-        first = {m.topic: m for m in messages}
-        pubs = [player.publisher(m.topic, m.msgtype) for m in first.values()]
-        assert wait_matched(suite.executor, [*set(pubs), dyn.pub])
-        lockstep(suite.executor, player, messages, consumers)
+        feed_in_lockstep(suite, driver, bag, cfg)
         n = offline.frames
         assert spin_until(suite.executor, lambda: len(got[tfo.TF]) >= n and late, 60.0)
     finally:
