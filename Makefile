@@ -6,7 +6,7 @@ PY    := $(VENV)/bin/python
 STAMP := $(VENV)/.exo-stamp
 MSGS  := $(wildcard exo_msgs_py/msg/*.msg) $(wildcard exo_msgs_py/tf2_msgs/msg/*.msg)
 SETUP_INPUTS := pyproject.toml scripts/bootstrap.sh scripts/common.sh scripts/build_msgs.sh scripts/constraints.txt \
-                exo_msgs_py/CMakeLists.txt exo_msgs_py/package.xml $(MSGS) \
+                exo_msgs_py/CMakeLists.txt exo_msgs_py/msg_package.cmake exo_msgs_py/package.xml $(MSGS) \
                 exo_msgs_py/tf2_msgs/CMakeLists.txt exo_msgs_py/tf2_msgs/package.xml
 
 .PHONY: demo test test-fast venv msgs clean lint install wheel-check

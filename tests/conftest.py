@@ -48,3 +48,25 @@ def process_synthetic() -> Callable[..., tuple[Any, Any]]:
 
     return run
 
+
+@pytest.fixture(scope="session")
+def worst_truth_error() -> Callable[[Any, Any], float]:
+    """``worst(bag, result)``: the largest |torque - truth| (N m) over a processed bag's frames,
+    against the bag's ``/truth/joint_torques``.
+    """
+    import numpy as np
+
+    from exo_core.names import COORDINATES
+    from exo_io.bagio import read_bag
+    from exo_msgs_py import topics
+    from exo_pipeline.offline import TORQUE_NAMES
+
+    def worst(bag: Any, res: Any) -> float:
+        truth = {round(m.stamp, 6): np.asarray(m.msg.effort)
+                 for m in read_bag(bag, [topics.TRUTH_JOINT_TORQUES])}
+        order = [COORDINATES.index(c) for c in TORQUE_NAMES]
+        return max(float(np.max(np.abs(res.tau[k, order] - truth[round(e.t, 6)])))
+                   for k, e in enumerate(res.estimates))
+
+    return worst
+

@@ -38,7 +38,7 @@ def _cfg(threshold=20.0, **kinematics):
 
 
 @pytest.mark.slow
-def test_true_kinematics_reproduce_true_torques(clean_bag):
+def test_true_kinematics_reproduce_true_torques(clean_bag, worst_truth_error):
     """Fed the true q, qd, qdd and exact plate wrenches, the torques equal the truth to
     1e-6 N m (threshold 0 so no small load is dropped). The truth comes from the whole-body
     Newton-Euler of ``exo_sim.reference``, the estimate from Pinocchio's RNEA: two
@@ -49,15 +49,7 @@ def test_true_kinematics_reproduce_true_torques(clean_bag):
         clean_bag, _cfg(0.0, input="/truth/joint_state_estimate"), show_progress=False
     )
     rmse = truth_rmse(clean_bag, res)
-    truth = {
-        round(m.stamp, 6): np.asarray(m.msg.effort)
-        for m in read_bag(clean_bag, [topics.TRUTH_JOINT_TORQUES])
-    }
-    order = [COORDINATES.index(c) for c in TORQUE_NAMES]
-    worst = max(
-        float(np.max(np.abs(res.tau[k, order] - truth[round(e.t, 6)])))
-        for k, e in enumerate(res.estimates)
-    )
+    worst = worst_truth_error(clean_bag, res)
     assert worst < 1e-6, rmse
     assert res.frames == 400
 

@@ -25,7 +25,26 @@ demo_raw = demo_config
 """config/demo.yaml with the causal filter the live nodes run."""
 
 __all__ = ["BAG", "CONFIG", "by_name", "collect", "demo_raw", "feed_in_lockstep", "lockstep",
-           "spin_for", "spin_until", "wait_matched"]
+           "spin_for", "spin_until", "torque_suite", "wait_matched"]
+
+
+def torque_suite(raw: dict, driver_name: str):
+    """A fresh context with the joint-state and inverse-dynamics nodes composed on one executor
+    (the plate timeout long enough for a slow machine) and a driver node on it:
+    ``(context, suite, driver)``; the caller closes them.
+    """
+    import rclpy
+    from rclpy.context import Context
+
+    from exo_ros.suite import Suite
+
+    ctx = Context()
+    rclpy.init(context=ctx)
+    suite = Suite(raw, ctx, "events", only=("joint_state", "inverse_dynamics"))
+    suite.nodes[1].plate_timeout = 30.0  # wait for data, however slow the machine
+    driver = rclpy.create_node(driver_name, context=ctx)
+    suite.executor.add_node(driver)
+    return ctx, suite, driver
 
 
 def feed_in_lockstep(suite, driver, bag, cfg) -> None:

@@ -33,7 +33,6 @@ from exo_io.config import parse_config  # noqa: E402
 from exo_msgs_py import topics  # noqa: E402
 from exo_pipeline.offline import load_trial, process_trial  # noqa: E402
 from exo_ros.base import stamp_seconds  # noqa: E402
-from exo_ros.suite import Suite  # noqa: E402
 from exo_sim.gait_reference import normal_gait  # noqa: E402
 from exo_sim.walk import sample_trial, treadmill_kinematics  # noqa: E402
 from exo_sim.walk_bag import PLATES, _plate_wrench, write_measured, write_wrench  # noqa: E402
@@ -82,9 +81,7 @@ def _write_bag(path):
 @pytest.fixture(scope="module")
 def replay(tmp_path_factory):
     """Offline result and the live suite's outputs on the bag."""
-    from rclpy.context import Context
-
-    from .conftest import feed_in_lockstep, spin_until
+    from .conftest import feed_in_lockstep, spin_until, torque_suite
 
     bag = tmp_path_factory.mktemp("plates") / "late_plates"
     facts = _write_bag(bag)
@@ -94,13 +91,8 @@ def replay(tmp_path_factory):
     }
     cfg = parse_config(raw)
     offline = process_trial(load_trial(bag, cfg), cfg)
-    ctx = Context()
-    rclpy.init(context=ctx)
-    suite = Suite(raw, ctx, "events", only=("joint_state", "inverse_dynamics"))
+    ctx, suite, driver = torque_suite(raw, "exo_test_driver_plates")
     dyn = suite.nodes[1]
-    dyn.plate_timeout = 30.0  # wait for data, however slow the machine
-    driver = rclpy.create_node("exo_test_driver_plates", context=ctx)
-    suite.executor.add_node(driver)
     got = collect(driver, {topics.JOINT_TORQUES: JointState})
     try:
         feed_in_lockstep(suite, driver, bag, cfg)

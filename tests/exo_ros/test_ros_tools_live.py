@@ -20,7 +20,6 @@ from exo_pipeline import tf_outputs as tfo  # noqa: E402
 from exo_pipeline.offline import load_trial, process_trial  # noqa: E402
 from exo_ros.base import stamp_seconds  # noqa: E402
 from exo_ros.ros_tools import LATCHED  # noqa: E402
-from exo_ros.suite import Suite  # noqa: E402
 from exo_sim.walk_bag import SynthSettings, write_synthetic  # noqa: E402
 
 from .conftest import collect, demo_raw  # noqa: E402
@@ -30,22 +29,15 @@ TOL = 1e-9  # the same kinematics and code live and offline: round-off only
 
 @pytest.fixture(scope="module")
 def replay(tmp_path_factory):
-    from rclpy.context import Context
 
-    from .conftest import feed_in_lockstep, spin_until
+    from .conftest import feed_in_lockstep, spin_until, torque_suite
 
     bag = tmp_path_factory.mktemp("ros_tools") / "walk"
     write_synthetic(bag, SynthSettings(duration=1.5, seed=11))
     raw = demo_raw()
     cfg = parse_config(raw)
     offline = process_trial(load_trial(bag, cfg), cfg)
-    ctx = Context()
-    rclpy.init(context=ctx)
-    suite = Suite(raw, ctx, "events", only=("joint_state", "inverse_dynamics"))
-    dyn = suite.nodes[1]
-    dyn.plate_timeout = 30.0
-    driver = rclpy.create_node("exo_test_driver_ros_tools", context=ctx)
-    suite.executor.add_node(driver)
+    ctx, suite, driver = torque_suite(raw, "exo_test_driver_ros_tools")
     got = collect(driver, {topics.JOINT_TORQUES: JointState, tfo.TF: tf2_msgs.TFMessage,
                            tfo.MARKERS: MarkerArray,
                            **{tfo.COP_TOPIC.format(foot=f): WrenchStamped

@@ -4,11 +4,10 @@ import numpy as np
 import pytest
 
 from exo_cli.main import main, truth_rmse
-from exo_core.names import COORDINATES
 from exo_io.bagio import read_bag
 from exo_io.config import parse_config
 from exo_msgs_py import topics
-from exo_pipeline.offline import TORQUE_NAMES, process_bag
+from exo_pipeline.offline import process_bag
 from exo_sim.sit_to_stand_bag import TRUTH_GAIT_PHASE, sts_config, write_sit_to_stand
 from exo_sim.walk_bag import SynthSettings
 
@@ -28,22 +27,14 @@ def _cfg(threshold, **kin):
 
 
 @pytest.mark.slow
-def test_true_kinematics_and_seat_plate_reproduce_true_torques(sts_bag):
+def test_true_kinematics_and_seat_plate_reproduce_true_torques(sts_bag, worst_truth_error):
     """The seat load (on the pelvis until seat-off) and the foot loads, with true
     kinematics: torques equal the truth to 1e-6 N m (threshold 0 keeps the fading seat).
     Truth from the reference whole-body Newton-Euler, estimate from RNEA: independent
     formulations agreeing to round-off.
     """
     res = process_bag(sts_bag, _cfg(0.0, input="/truth/joint_state_estimate"), show_progress=False)
-    truth = {
-        round(m.stamp, 6): np.asarray(m.msg.effort)
-        for m in read_bag(sts_bag, [topics.TRUTH_JOINT_TORQUES])
-    }
-    order = [COORDINATES.index(c) for c in TORQUE_NAMES]
-    worst = max(
-        float(np.max(np.abs(res.tau[k, order] - truth[round(e.t, 6)])))
-        for k, e in enumerate(res.estimates)
-    )
+    worst = worst_truth_error(sts_bag, res)
     assert worst < 1e-6
 
 
