@@ -100,10 +100,11 @@ def test_opensim_example_reads_nothing_outside_the_repository():
 import runpy, sys
 from pathlib import Path
 allowed = [Path(p) for p in {[str(p) for p in allowed]!r}]
+shared = Path({str(ROOT.parent / "shared")!r})  # refused wherever the checkout is (even in /tmp)
 def hook(event, args):
     if event == "open" and isinstance(args[0], (str, bytes)):
         p = Path(args[0] if isinstance(args[0], str) else args[0].decode()).resolve()
-        if not any(p.is_relative_to(a) for a in allowed):
+        if p.is_relative_to(shared) or not any(p.is_relative_to(a) for a in allowed):
             raise RuntimeError(f"opened outside the repository: {{p}}")
 sys.addaudithook(hook)
 try:  # the hook works: a file beside the checkout is refused
