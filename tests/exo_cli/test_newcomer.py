@@ -70,6 +70,7 @@ def test_process_progress_covers_reading_and_writing(tmp_path):
     assert f"{n}/{n}" in shown
 
 
+@pytest.mark.slow
 def test_synth_progress_shows_simulation_and_writing(tmp_path):
     buf = io.StringIO()
     bar = StageBar(file=buf, force=True)
@@ -81,6 +82,7 @@ def test_synth_progress_shows_simulation_and_writing(tmp_path):
     assert f"{n}/{n}" in buf.getvalue()
 
 
+@pytest.mark.slow
 def test_quiet_and_piped_runs_show_no_bar(tmp_path):
     run = subprocess.run([*EXO, "synth", "--out", str(tmp_path / "w"), "--duration", "1"],
                          check=True, capture_output=True, text=True, timeout=120)

@@ -7,6 +7,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
+import pytest
 
 from exo_dynamics import ground_reaction as gr
 from exo_dynamics.anthropometry import make_subject
@@ -30,6 +31,7 @@ def test_offsets_move_the_rolling_cops_by_their_size() -> None:
                 assert abs(moved[foot].cop[0] - base[foot].cop[0] - off) < 1e-12
 
 
+@pytest.mark.slow
 def test_moment_row_offsets_find_the_true_cop_course() -> None:
     """With exact kinematics the moment row is the true single-support COP, so after moving
     each foot's rolling COP by its offset the mean single-support COP error per foot is zero

@@ -12,6 +12,8 @@ from exo_core.names import COORDINATES, FEET
 from exo_io import sto_export
 from validation.opensim_subject01 import WINDOW, run_trial
 
+pytestmark = pytest.mark.slow  # each test needs a processed synthetic walk
+
 ROOT = Path(__file__).resolve().parents[2]
 SUBJECT01 = ROOT / "validation" / "opensim_subject01_walk"
 ID_STO = SUBJECT01 / "subject01_walk_ID.sto"

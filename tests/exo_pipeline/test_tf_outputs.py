@@ -12,6 +12,8 @@ from exo_core.names import COORDINATES
 from exo_dynamics.model import build_from_urdf
 from exo_io.bagio import read_bag
 
+pytestmark = pytest.mark.slow  # each test needs a processed synthetic walk
+
 
 def _ry(angle: float) -> np.ndarray:
     """Rotation about the right-pointing axis (-y) by ``angle``: x toward +z for angle > 0."""

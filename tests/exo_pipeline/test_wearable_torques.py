@@ -212,6 +212,7 @@ CLAIMS = {
 }
 
 
+@pytest.mark.slow
 def test_goal_per_joint_at_5kmh() -> None:
     """The issue's goal, 0.08 N m/kg at hip and at knee at 5 km/h over the whole cycle, per
     joint (both legs): met offline with the IMU EKF and its RTS pass (measured hip 0.029,
@@ -275,6 +276,7 @@ def test_ground_reaction_accuracy(speed: float) -> None:
     assert cop < 0.1
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("speed", SPEEDS)
 def test_plates_agree_and_uncertainty_covers(speed: float) -> None:
     """Estimated vs plate-based torques on the same kinematics (printed), and the published

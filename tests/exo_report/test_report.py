@@ -15,6 +15,8 @@ from exo_report.accounting import read_accounting
 from exo_report.data import read_opensim_reference
 from exo_report.html import reference_rms, write_report
 
+pytestmark = pytest.mark.slow  # each test needs a processed synthetic walk
+
 ROOT = Path(__file__).resolve().parents[2]
 ID_STO = ROOT / "validation" / "opensim_subject01_walk" / "subject01_walk_ID.sto"
 

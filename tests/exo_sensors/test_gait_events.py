@@ -212,6 +212,7 @@ def test_timing_errors_and_counts(speed: float) -> None:
                 assert s["extra"] == 0, (source, kind, leg, s)
 
 
+@pytest.mark.slow
 def test_latencies() -> None:
     """Live latency per detector at 5 km/h: plates one sample, gyro TO < 40 ms, HS < 10 ms
     (negative once calibrated: a prediction), kinematic extrema < 40 ms.

@@ -112,6 +112,7 @@ def test_cycle_fraction_live_and_offline(speed: float) -> None:
     assert est.cadence() == pytest.approx(p.cadence, rel=0.01)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("speed", [3.0, 5.0, 7.0])
 @pytest.mark.parametrize("live", [True, False])
 def test_sub_phase_boundaries(speed: float, live: bool) -> None:

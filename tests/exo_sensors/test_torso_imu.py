@@ -65,6 +65,7 @@ def _rmse(biped, mounts, st, kin, segments):
     return np.rad2deg(np.sqrt(np.mean((q[sel] - kin.coordinates(st.t[sel])) ** 2, axis=0)))
 
 
+@pytest.mark.slow
 def test_torso_imu_tracks_the_lumbar_joint(walk):
     """With the torso sensor the lumbar angle is tracked within 2 deg (the issue's angle
     goal for hip and knee; measured 1.23 deg, the sway at twice the stride frequency is
