@@ -20,7 +20,8 @@ the offline *causal* variant (:func:`exo_pipeline.gait_step.replay_gait`,
   detected start and while no toe off has been seen (walking also moves the centre of mass
   past ``v_on``; offline rules walking out with hindsight);
 * sizing: ``size_actuators`` over the frames so far, with the heel strikes so far, after
-  each completed right-leg stride, as ``write_sizing`` writes its per-cycle messages.
+  each completed right-leg stride; offline writes these messages too, then a final one
+  from the hindsight pass (``sizing_outputs.write_result_sizing``: refined heel strikes).
 """
 
 from __future__ import annotations

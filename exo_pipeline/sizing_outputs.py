@@ -19,10 +19,9 @@ from exo_sizing.selection import (
     SizingResult,
     leg_of,
     motor_demand,
-    select_motor_prefixes,
     size_actuators,
 )
-from exo_sizing.statistics import cycle_curves, heel_strikes_from_force, prefix_stats
+from exo_sizing.statistics import cycle_curves, heel_strikes_from_force
 
 SIZING_MSG = topics.SIZING_MSG
 DEFAULT_ACTUATORS = resources.config_file("actuators.yaml")
@@ -96,47 +95,31 @@ def sizing_from_result(res: Any, settings: SizingSettings) -> SizingResult:
     return _relabel(size_actuators(t, tau, qd, qdd, JOINTS, settings, events), how)
 
 
-def write_sizing(w: BagWriter, t: np.ndarray, tau: np.ndarray, qd: np.ndarray,
-                 qdd: np.ndarray, settings: SizingSettings,
-                 events: dict[str, np.ndarray] | None, how: str = "") -> SizingResult:
-    """``/exo/actuator_sizing`` after every completed right-leg cycle (statistics of the
-    cycles so far) and a final message at the last sample; returns the final sizing.
-    """
-    cache: dict = {}  # per-cycle statistics, computed once for the final and every prefix
-    final = _relabel(size_actuators(t, tau, qd, qdd, JOINTS, settings, events,
-                                    cycle_cache=cache), how)
-    if events and len(final.joints[0].cycles) > 1:
-        ends = [end for _, end in final.joints[0].cycles[:-1]]
-        ks = [min(int(np.searchsorted(t, end)) + 1, t.size) for end in ends]  # at/after end
-        # Motor searches for every prefix in one pass, per-cycle statistics computed once.
-        sel = {j: select_motor_prefixes(t, tau[:, i], qd[:, i], qdd[:, i], settings, ks)
-               for i, j in enumerate(JOINTS)}
-        whole = [prefix_stats(t, tau[:, i], qd[:, i], ks) for i in range(len(JOINTS))]
-        for m, (end, k) in enumerate(zip(ends, ks, strict=True)):
-            part = {leg: np.asarray(e)[np.asarray(e) <= end] for leg, e in events.items()}
-            sz = size_actuators(t[:k], tau[:k], qd[:k], qdd[:k], JOINTS, settings, part,
-                                selections={j: sel[j][m] for j in JOINTS}, cycle_cache=cache,
-                                whole=[w_j[m] for w_j in whole])
-            w.write(topics.ACTUATOR_SIZING, SIZING_MSG, float(end),
-                    fill_message(w.new(SIZING_MSG), sz))
-    w.write(topics.ACTUATOR_SIZING, SIZING_MSG, float(t[-1]),
-            fill_message(w.new(SIZING_MSG), final))
-    return final
-
-
 def write_result_sizing(w: BagWriter, res: Any, settings: SizingSettings | None = None
                         ) -> SizingResult | None:
-    """``write_sizing`` for an offline Result (catalogue ``config/actuators.yaml`` by
-    default) with a line in ``res.notes``; None when there is nothing to size.
+    """``/exo/actuator_sizing`` for an offline Result (catalogue ``config/actuators.yaml`` by
+    default), with a line in ``res.notes``; returns the final sizing, None when there is
+    nothing to size.
+
+    The streaming sizing stage (:class:`exo_pipeline.live_steps.SizingStep`, every frame
+    kept) writes a message after each completed right stride, as the live node publishes
+    them; the hindsight pass (:func:`sizing_from_result`: heel strikes refined over the whole
+    record) writes the final message at the last sample.
     """
+    from exo_pipeline.live_steps import replay_sizing
+
     try:
         settings = settings or load_actuators(DEFAULT_ACTUATORS)
-        t, tau, qd, qdd = sizing_inputs(res)
-        events, how = result_events(res, settings)
-        final = write_sizing(w, t, tau, qd, qdd, settings, events, how)
+        stream = replay_sizing(res, settings, history=np.inf, final=False)
+        final = sizing_from_result(res, settings)
     except SizingError as exc:
         res.notes.append(f"actuator sizing skipped: {exc}")
         return None
+    for end, sz in stream:  # every stride end is a time (final=False)
+        w.write(topics.ACTUATOR_SIZING, SIZING_MSG, float(end or 0.0),
+                fill_message(w.new(SIZING_MSG), sz))
+    w.write(topics.ACTUATOR_SIZING, SIZING_MSG, float(res.estimates[-1].t),
+            fill_message(w.new(SIZING_MSG), final))
     fits = sum(js.selection.chosen is not None for js in final.joints)
     res.notes.append(
         f"actuator sizing: {final.cycles} cycles ({final.segmentation}); a motor fits "

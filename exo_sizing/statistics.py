@@ -119,40 +119,6 @@ def _stats(peak_tau: float, rms: float, peak_qd: float, peak_p: float, p_max: fl
     )
 
 
-def prefix_stats(t: ArrayLike, tau: ArrayLike, qd: ArrayLike, ks: Sequence[int]
-                 ) -> list[JointStats]:
-    """``joint_stats(t[:k], tau[:k], qd[:k])`` for every ``k`` of ``ks``, from running
-    maxima and cumulative sums computed once over the trial (the sums differ from
-    :func:`joint_stats`' by rounding only); the percentiles are taken per prefix.
-    """
-    t, tau, qd = (np.asarray(x, dtype=float) for x in (t, tau, qd))
-    ok = np.isfinite(t) & np.isfinite(tau) & np.isfinite(qd)
-    count = np.concatenate([[0], np.cumsum(ok)])  # usable samples among the first k
-    t, tau, qd = t[ok], tau[ok], qd[ok]
-    p = tau * qd
-    abs_tau, abs_qd = np.abs(tau), np.abs(qd)
-    run = {name: f.accumulate(x) if x.size else x for name, f, x in (
-        ("tau", np.maximum, abs_tau), ("qd", np.maximum, abs_qd), ("p", np.maximum, np.abs(p)),
-        ("p_max", np.maximum, p), ("p_min", np.minimum, p))}
-    dt = np.diff(t)
-    pos, neg = interval_work(p[:-1], p[1:], dt)
-    sums = {name: np.concatenate([[0.0], np.cumsum(x)]) for name, x in (
-        ("sq", 0.5 * (tau[1:] ** 2 + tau[:-1] ** 2) * dt), ("pos", pos), ("neg", neg))}
-    out = []
-    for k in ks:
-        m = int(count[min(max(int(k), 0), count.size - 1)])
-        if m == 0:
-            out.append(empty_stats())
-            continue
-        span = float(t[m - 1] - t[0])
-        pos_w, neg_w = float(sums["pos"][m - 1]), float(sums["neg"][m - 1])
-        rms = np.sqrt(float(sums["sq"][m - 1]) / span) if span > 0 else float(abs_tau[0])
-        top = {n: float(x[m - 1]) for n, x in run.items()}
-        out.append(_stats(top["tau"], float(rms), top["qd"], top["p"], top["p_max"],
-                          top["p_min"], pos_w, neg_w, span, abs_tau[:m], abs_qd[:m]))
-    return out
-
-
 def stats_mean_sd(items: Sequence[JointStats]) -> tuple[JointStats, JointStats]:
     """Field-wise mean and (sample, ddof=1; 0 for one item) standard deviation."""
     if not items:

@@ -76,16 +76,18 @@ def test_truth_statistics_and_cycles(walk):
 
 @pytest.mark.slow
 def test_process_writes_sizing_per_cycle_and_size_reads_the_output(walk, tmp_path, capsys):
-    """Process writes /exo/actuator_sizing after every completed cycle (the last one is
-    final); size on the output bag gives the input run's table (same torques and
-    accelerations).
+    """Process writes /exo/actuator_sizing after every completed cycle (the streaming
+    stage, as live) and a final one at the last sample (the hindsight pass); size on the
+    output bag gives the input run's table (same torques and accelerations).
     """
     bag, cfg_path = walk
     cfg = parse_config(yaml.safe_load(cfg_path.read_text()))
     out = tmp_path / "out"
     res = process_bag(bag, cfg, out, show_progress=False)
     msgs = list(read_bag(out, [topics.ACTUATOR_SIZING]))
-    assert [m.msg.cycles for m in msgs] == [1, 2, 3, 4]
+    assert [m.msg.cycles for m in msgs] == [1, 2, 3, 4, 4]
+    assert msgs[-1].stamp == pytest.approx(res.estimates[-1].t, abs=1e-9)
+    assert np.all(np.diff([m.stamp for m in msgs]) > 0)
     final = msgs[-1].msg
     assert list(final.joint) == list(JOINTS)
     assert len(final.motor) == len(final.limiting_factor) == len(final.gear_ratio) == 6

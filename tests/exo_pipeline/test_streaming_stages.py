@@ -4,8 +4,9 @@ against the same quantities computed from the detectors and the batch sizing dir
 ``replay_gait`` and ``replay_sizing`` are the product's offline-causal path, which the
 offline-equals-live tests compare the live nodes with; here they are checked against an
 independent composition of the shared functions: ``detect_plate_events`` (no refinement),
-``kinematic_events``, ``run_phases(..., live=True)`` and ``write_sizing`` fed the unrefined
-heel strikes. Tolerance 1e-9: the same arithmetic in another order (exact up to rounding).
+``kinematic_events``, ``run_phases(..., live=True)`` and ``size_actuators`` over each prefix
+with the unrefined heel strikes. Tolerance 1e-9: the same arithmetic in another order (exact
+up to rounding).
 ``gait_outputs`` (the hindsight pass over the streaming events) is checked against the
 refinement applied to the batch detector's events.
 """
@@ -17,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from exo_core.names import JOINTS
 from exo_io.config import parse_config
 from exo_pipeline import sizing_outputs as sr
 from exo_pipeline.gait_outputs import gait_outputs, kinematic_events
@@ -26,6 +28,7 @@ from exo_pipeline.offline import load_trial, process_trial
 from exo_sensors import gait_events as ge
 from exo_sensors import gait_phase as gp
 from exo_sizing.catalogue import load_actuators
+from exo_sizing.selection import size_actuators
 
 ROOT = Path(__file__).resolve().parents[2]
 BAG = ROOT / "bags" / "walk_5kmh"
@@ -89,31 +92,56 @@ def test_replay_sizing_is_the_batch_sizing_with_causal_strikes(trial):
             if e.event == ge.HEEL_STRIKE])
         for leg in ge.LEGS
     }  # fmt: skip
-
-    out: list = []  # (stamp, message) of write_sizing, through a BagWriter's two calls
-    w = types.SimpleNamespace(
-        new=lambda _msgtype: types.SimpleNamespace(),
-        write=lambda _topic, _msgtype, stamp, msg: out.append((stamp, msg)),
-        out=out,
-    )
-    sr.write_sizing(w, t, tau, qd, qdd, settings, events)
+    # The batch: size_actuators over each prefix up to a right heel strike (the second on),
+    # with the strikes so far, and over every frame; no chunked reductions, no caches.
+    ends = events["right"][1:]
+    expect = []
+    for end in ends:
+        k = min(int(np.searchsorted(t, end)) + 1, t.size)
+        part = {leg: e[e <= end] for leg, e in events.items()}
+        expect.append((end, size_actuators(t[:k], tau[:k], qd[:k], qdd[:k], JOINTS, settings,
+                                           part)))
+    expect.append((None, size_actuators(t, tau, qd, qdd, JOINTS, settings, events)))
     stream = replay_sizing(trial.res, settings)
-    # one sizing per completed right stride (the batch folds the last into its final
-    # message), then the final one over every frame
-    assert len(stream) == len(w.out) + 1
-    pairs = [*zip(stream[: len(w.out) - 1], w.out[:-1], strict=True), (stream[-1], w.out[-1])]
+    assert len(stream) == len(expect) == len(ends) + 1 >= 4
     worst = 0.0
-    for (end, res), (stamp, o) in pairs:
+    for (end, res), (end_b, batch) in zip(stream, expect, strict=True):
+        assert (end is None) == (end_b is None)
         if end is not None:
-            assert abs(end - stamp) <= TOL
-        m = sizing_fields(res)
-        assert m["cycles"] == o.cycles
-        assert list(m["motor"]) == list(o.motor)
+            assert abs(end - end_b) <= TOL
+        m, o = sizing_fields(res), sizing_fields(batch)
+        assert m["cycles"] == o["cycles"]
+        assert list(m["motor"]) == list(o["motor"])
         for f in ("peak_torque", "rms_torque", "peak_speed", "peak_power",
                   "positive_work_per_cycle", "negative_work_per_cycle",
                   "required_continuous_torque", "required_peak_torque", "gear_ratio"):
-            v, ref = np.asarray(m[f], float), np.asarray(getattr(o, f), float)
+            v, ref = np.asarray(m[f], float), np.asarray(o[f], float)
             assert np.array_equal(np.isinf(v), np.isinf(ref)), f
             fin = np.isfinite(ref)
             worst = max(worst, float(np.max(np.abs(v[fin] - ref[fin]), initial=0.0)))
     assert worst <= TOL, worst
+
+
+def test_offline_sizing_is_the_stream_then_the_hindsight_pass(trial):
+    """Exo process's messages: the streaming stage's per stride, then the final sizing with
+    the refined heel strikes over every frame.
+    """
+    settings = load_actuators(sr.DEFAULT_ACTUATORS)
+    out: list = []  # (stamp, message), through a BagWriter's two calls
+    w = types.SimpleNamespace(
+        new=lambda _msgtype: types.SimpleNamespace(),
+        write=lambda _topic, _msgtype, stamp, msg: out.append((stamp, msg)),
+    )
+    res = copy.copy(trial.res)
+    res.notes = []
+    final = sr.write_result_sizing(w, res, settings)
+    stream = replay_sizing(trial.res, settings, history=np.inf, final=False)
+    assert len(out) == len(stream) + 1
+    for (stamp, msg), (end, sz) in zip(out, stream, strict=False):
+        assert stamp == end
+        assert vars(msg) == sizing_fields(sz)
+    assert out[-1][0] == trial.t[-1]
+    assert vars(out[-1][1]) == sizing_fields(sr.sizing_from_result(trial.res, settings))
+    assert final is not None
+    assert "refined" in final.segmentation
+    assert any("actuator sizing: " in n for n in res.notes)

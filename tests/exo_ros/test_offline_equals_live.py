@@ -8,8 +8,9 @@
   Against the hindsight output of ``exo process`` (``gait_outputs``) each difference is
   measured and bounded below.
 * Actuator sizing: equal to ``live_steps.replay_sizing`` (every per-stride message, and the
-  final one when the frames stop); that equals ``write_sizing`` fed the unrefined heel strikes
-  (``test_streaming_stages.py``).
+  final one when the frames stop); that equals ``size_actuators`` over each prefix with the
+  unrefined heel strikes (``test_streaming_stages.py``), and ``exo process`` writes the same
+  per-stride messages before its hindsight final one.
 
 Both compositions of ``exo run`` are replayed: frames handed to the gait and sizing nodes
 in-process (``--frames in_process``) and over their topic subscriptions (``--frames
@@ -239,7 +240,7 @@ def test_gait_events_and_phase(replay):
 
 
 class _Writer:
-    """A BagWriter stand-in capturing (stamp, message) of write_sizing."""
+    """A BagWriter stand-in capturing (stamp, message) of write_result_sizing."""
 
     def __init__(self):
         self.out = []

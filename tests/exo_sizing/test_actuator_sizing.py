@@ -248,19 +248,3 @@ def test_vectorised_ratios_equal_the_single_evaluation():
                 assert c.margins[k] == pytest.approx(m, rel=1e-12)
 
 
-def test_prefix_stats_equal_joint_stats_on_every_prefix():
-    """The whole-record statistics of growing prefixes, from running maxima and cumulative
-    sums (computed once), equal :func:`joint_stats` on each prefix to rounding: 1e-12
-    relative (the sums are the same terms added in another order), with NaN samples and
-    uneven sampling in the record.
-    """
-    rng = np.random.default_rng(7)
-    t = np.cumsum(rng.uniform(0.005, 0.015, 3000))
-    tau = 40 * np.sin(W * t) + rng.normal(0, 2, t.size)
-    qd = 3 * np.cos(1.3 * W * t) + rng.normal(0, 0.1, t.size)
-    tau[[5, 900]], qd[1700] = np.nan, np.inf
-    ks = [0, 1, 2, 3, 6, 7, 50, 901, 1500, 1701, 2999, 3000]
-    for k, got in zip(ks, statistics.prefix_stats(t, tau, qd, ks), strict=True):
-        want = statistics.joint_stats(t[:k], tau[:k], qd[:k])
-        np.testing.assert_allclose(statistics._stat_values(got), statistics._stat_values(want),
-                                   rtol=1e-12, atol=1e-12, equal_nan=True, err_msg=f"k={k}")
