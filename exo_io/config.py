@@ -112,6 +112,8 @@ class PipelineConfig:
     kinematics_source: str = "joint_states"  # joint_states | imu | markers
     sensors: dict[str, Any] = field(default_factory=dict)  # IMU mountings, estimator
     markers: dict[str, Any] = field(default_factory=dict)  # marker map
+    # a measured joint angle outside plausibility.RANGES_DEG: "warn" (used) or "reject"
+    kinematics_implausible: str = "warn"
 
     def biped(self) -> Biped:
         """Build the Pinocchio model (from the user's URDF when given)."""
@@ -169,6 +171,9 @@ def parse_config(raw: Mapping[str, Any] | None, source: str = "<dict>") -> Pipel
         kin = _section(raw, "kinematics")
         topic = kin.pop("input", None)
         kin_source = str(kin.pop("source", "joint_states"))
+        implausible = str(kin.pop("implausible", "warn"))
+        if implausible not in ("warn", "reject"):
+            raise ConfigError(f"kinematics: implausible {implausible!r} (warn | reject)")
         _check_sensor_sections(raw, kin_source)
         if "filter" in kin:
             kin["method"] = kin.pop("filter")
@@ -193,6 +198,7 @@ def parse_config(raw: Mapping[str, Any] | None, source: str = "<dict>") -> Pipel
         kin_source,
         _section(raw, "sensors"),
         _section(raw, "markers"),
+        implausible,
     )
 
 

@@ -125,6 +125,10 @@ class Kinematics(_Section):
     max_gap: Annotated[Positive | None, Field(
         description="a longer gap between kinematic stamps starts a new filter segment (s)"
     )] = None
+    implausible: Annotated[Literal["warn", "reject"] | None, Field(
+        description="a measured joint angle outside the anatomical range: used and warned "
+        "about, or the sample rejected"
+    )] = None
 
 
 class Grf(_Section):

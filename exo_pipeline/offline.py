@@ -35,13 +35,13 @@ from exo_pipeline.sensor_inputs import ImuTrial, SensorInputs
 from exo_pipeline.sizing_outputs import write_result_sizing
 from exo_pipeline.steps import (
     InputStats,
-    JointInput,
     JointStateStep,
     PlateBuffer,
     StampGuard,
     TorqueGate,
     TorqueStep,
     gate_applies,
+    joint_input,
     plate_buffers,
     upstream_estimate,
 )
@@ -95,7 +95,7 @@ class Result:
 def load_trial(bag: str | Path, cfg: PipelineConfig) -> Trial:
     """Read and validate the inputs of a bag (every sample used or counted as rejected)."""
     stats = InputStats()
-    joints = JointInput(topics.JOINT_STATES_MEASURED, stats)
+    joints = joint_input(cfg, stats)
     plates = plate_buffers(cfg, stats)
     restarts: dict[int, str] = {}  # frame -> the clock jump before it
     n_kept = 0  # kinematic frames so far

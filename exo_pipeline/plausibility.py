@@ -109,3 +109,23 @@ def outside_anatomy(q: np.ndarray, qd: np.ndarray) -> list[str]:
     out += [f"{_RANGE_NAMES[i]} faster than {MAX_RATE:g} rad/s"
             for i in np.flatnonzero(r > MAX_RATE)]
     return out
+
+
+def measured_outside(z: np.ndarray) -> str | None:
+    """The first measured coordinate of one sample (``COORDINATES`` order, rad, NaN = not
+    measured) outside ``RANGES_DEG``, as a rejection reason; None when all are inside.
+    """
+    v = np.asarray(z, float)[_RANGE_IDX]
+    bad = np.flatnonzero((v < _RANGE_LO) | (v > _RANGE_HI))  # NaN compares False
+    if not bad.size:
+        return None
+    name = _RANGE_NAMES[int(bad[0])]
+    lo, hi = RANGES_DEG[name]
+    return (f"{name} outside {lo:g}..{hi:g} deg (kinematics.implausible: reject): degrees "
+            "given as radians, or a sign wrong?")
+
+
+def any_measured_outside(z: np.ndarray) -> bool:
+    """True when any row of ``z`` (N, ``COORDINATES``) has a measured angle outside range."""
+    v = np.asarray(z, float)[:, _RANGE_IDX]
+    return bool(np.any((v < _RANGE_LO) | (v > _RANGE_HI)))

@@ -21,6 +21,7 @@ from exo_dynamics.inverse_dynamics import InverseDynamics, TorqueResult
 from exo_dynamics.model import Biped
 from exo_msgs_py import topics
 from exo_msgs_py.convert import ESTIMATE_FIELDS
+from exo_pipeline import plausibility
 from exo_sensors.imu_model import GRAVITY
 from exo_sensors.joint_filter import (
     START_ACC_VAR,
@@ -204,6 +205,7 @@ class JointInput:
     topic: str
     stats: InputStats
     guard: StampGuard = field(default_factory=StampGuard)
+    reject_implausible: bool = False  # reject samples with an angle outside anatomy
     # name tuple -> (message indices, coordinate indices, unknown names); None: duplicates
     _maps: dict[tuple[str, ...], tuple[np.ndarray, np.ndarray, list[str]] | None] = field(
         default_factory=dict, repr=False
@@ -258,6 +260,11 @@ class JointInput:
         if not np.count_nonzero(np.isfinite(z)):
             st.reject(self.topic, "no finite known coordinate")
             return None
+        if self.reject_implausible:
+            outside = plausibility.measured_outside(z)
+            if outside:
+                st.reject(self.topic, outside)
+                return None
         reason = self.guard.check(t)
         if reason:
             st.reject(self.topic, reason)
@@ -279,13 +286,16 @@ class JointInput:
         if mapping is not None and mapping[0].size and t.size:
             cols, rows, unknown = mapping
             vals = positions[:, cols]
-            if np.all(np.isfinite(vals)) and self.guard.accepts_all(t):
+            z = np.full((t.size, len(COORDINATES)), np.nan)
+            z[:, rows] = vals
+            # the stamp guard last: accepts_all takes the stamps when it returns True
+            if (np.all(np.isfinite(vals))
+                    and not (self.reject_implausible and plausibility.any_measured_outside(z))
+                    and self.guard.accepts_all(t)):
                 st = self.stats
                 st.received[self.topic] += t.size
                 for name in unknown:
                     st.notes[f"{self.topic}: unknown joint name {name!r} ignored"] += t.size
-                z = np.full((t.size, len(COORDINATES)), np.nan)
-                z[:, rows] = vals
                 st.used[self.topic] += t.size
                 return t.copy(), z, {}
         kept: list[tuple[float, np.ndarray]] = []
@@ -539,11 +549,15 @@ def measurement_scales() -> np.ndarray:
     return np.array([0.1 if c in TRANSLATIONS else 1.0 for c in COORDINATES])
 
 
+def joint_input(cfg: PipelineConfig, stats: InputStats) -> JointInput:
+    """The measured joint-state input, with the config's plausibility rule."""
+    return JointInput(topics.JOINT_STATES_MEASURED, stats,
+                      reject_implausible=cfg.kinematics_implausible == "reject")
+
+
 def plate_buffers(cfg: PipelineConfig, stats: InputStats) -> dict[str, PlateBuffer]:
     """One buffer per configured plate, with the config's gap and plausibility rules."""
-    from exo_pipeline.plausibility import PEAK_BW
-
-    limit = PEAK_BW * cfg.subject.mass * GRAVITY
+    limit = plausibility.PEAK_BW * cfg.subject.mass * GRAVITY
     return {
         name: PlateBuffer(name, topics.forceplate_wrench(name), stats, cfg.grf.max_gap,
                           max_force=limit,

@@ -48,7 +48,7 @@ from exo_pipeline.sensor_inputs import (
     parse_markers,
     parse_sensors,
 )
-from exo_pipeline.steps import JointInput, JointStateStep, all_finite
+from exo_pipeline.steps import JointStateStep, all_finite, joint_input
 from exo_ros.base import ExoNode, copy_stamp, sensor_qos, stamp_seconds
 from exo_ros.diagnostics import ERROR, OK, WARN
 from exo_ros.polled import PolledTopic
@@ -73,7 +73,7 @@ class JointStateNode(ExoNode):
                 "the causal 'kalman' filter with the same jerk_psd and noise_std"
             )
         self.joint_step = JointStateStep(cfg.filter)  # segments, settling: as offline
-        self.joints = JointInput(topics.JOINT_STATES_MEASURED, self.stats)
+        self.joints = joint_input(cfg, self.stats)
         imus = self.param(
             "monitored_imus",
             Parameter.Type.STRING_ARRAY,

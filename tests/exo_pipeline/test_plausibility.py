@@ -90,3 +90,69 @@ def test_implausible_plate_samples_counted_or_rejected(tmp_path: Path) -> None:
     for topic, n in over.items():
         assert rejected.stats.n_rejected(topic) == n
         assert rejected.stats.used[topic] + n == rejected.stats.received[topic]
+
+
+def _knee_in_degrees(out: Path, t0: float, t1: float) -> int:
+    """The demo bag with ``knee_r`` written in degrees from ``t0`` to ``t1`` s; returns how
+    many of those samples then read (as radians) outside -20..160 deg.
+    """
+    import math
+
+    import numpy as np
+
+    outside = 0
+    with open_writer(out) as w:
+        for m in read_bag(DEMO):
+            if m.topic == topics.JOINT_STATES_MEASURED and t0 <= m.stamp < t1:
+                pos = list(m.msg.position)
+                k = list(m.msg.name).index("knee_r")
+                pos[k] = math.degrees(pos[k])
+                outside += not -20.0 <= math.degrees(pos[k]) <= 160.0
+                m.msg.position = np.asarray(pos, np.float64)
+            w.write(m.topic, m.msgtype, m.stamp, m.msg, log_t=m.log_ns * 1e-9)
+    return outside
+
+
+def test_measured_angles_outside_anatomy_warned_or_rejected(tmp_path: Path) -> None:
+    """A joint-state sample with an angle outside the anatomical range is used and warned
+    about (``kinematics.implausible: warn``, the default) or rejected whole (``reject``).
+    """
+    n = _knee_in_degrees(tmp_path / "deg", 3.0, 4.0)
+    assert 50 <= n <= 100  # most of the second's knee angles, read as radians, leave the range
+    topic = topics.JOINT_STATES_MEASURED
+    warned = process_bag(tmp_path / "deg", load_config(CONFIG), None)
+    assert warned.stats.n_rejected(topic) == 0
+    assert any(w.startswith("warning: knee_r: ") for w in _warnings(warned))
+    raw = dict(read_yaml_mapping(CONFIG) or {})
+    raw["kinematics"] = {**raw.get("kinematics", {}), "implausible": "reject"}
+    rejected = process_bag(tmp_path / "deg", parse_config(raw), None)
+    st = rejected.stats
+    assert st.n_rejected(topic) == n
+    assert st.used[topic] + n == st.received[topic] == warned.stats.received[topic]
+    reasons = [k for k in st.rejected[topic] if "knee_r outside -20..160 deg" in k]
+    assert reasons
+
+
+def test_joint_input_bulk_and_per_sample_reject_alike() -> None:
+    """``parse_many`` (the offline bulk path) rejects the same samples as ``parse``."""
+    import numpy as np
+
+    from exo_core.names import COORDINATES
+    from exo_pipeline.steps import InputStats, JointInput
+
+    rng = np.random.default_rng(3)
+    pos = rng.uniform(-0.3, 0.3, (200, len(COORDINATES)))
+    pos[50:60, COORDINATES.index("hip_l")] = 3.0  # 172 deg
+    pos[120, COORDINATES.index("ankle_r")] = -1.3  # -74.5 deg
+    t = np.arange(200) * 0.01
+    one, bulk = InputStats(), InputStats()
+    a = JointInput("/j", one, reject_implausible=True)
+    kept = [a.parse(tk, COORDINATES, p) is not None for tk, p in zip(t, pos, strict=True)]
+    ts, z, _ = JointInput("/j", bulk, reject_implausible=True).parse_many(t, COORDINATES, pos)
+    assert sum(kept) == ts.size == z.shape[0] == 189
+    assert one.n_rejected("/j") == bulk.n_rejected("/j") == 11
+    assert dict(one.rejected["/j"]) == dict(bulk.rejected["/j"])
+    clean = InputStats()
+    ts, _, _ = JointInput("/j", clean).parse_many(t, COORDINATES, pos)  # warn: all used
+    assert ts.size == 200
+    assert clean.n_rejected("/j") == 0
