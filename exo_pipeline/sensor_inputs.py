@@ -11,7 +11,7 @@ joint filter, as joint states would.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -179,6 +179,16 @@ class ImuCollector:
         if last is not None:
             out.append(last[:2])
         return out
+
+
+def note_missing(stats: InputStats, readings: Mapping[str, Any], mounted: Iterable[str]
+                 ) -> None:
+    """Count one fusion step fused without each mounted sensor absent from ``readings``
+    (a sample lost or rejected), offline and live alike.
+    """
+    for seg in mounted:
+        if seg not in readings:
+            stats.notes[f"{topics.imu(seg)}: fusion steps without this sensor"] += 1
 
 
 ImuStep = tuple[float, dict[str, ImuReading], Any]
@@ -355,6 +365,8 @@ class SensorInputs:
                 segs = sorted({s for _, rs in steps for s in rs})
                 mounts = default_mounts(biped, segs)
                 self.stats.notes["sensors.imu: no mountings in config, defaults used"] += 1
+            for _, readings in steps:
+                note_missing(self.stats, readings, mounts)
             t = np.array([s[0] for s in steps])
             z = np.full((t.size, len(COORDINATES)), np.nan)
             return t, z, ImuTrial(steps, self.sensors, mounts)

@@ -45,6 +45,7 @@ from exo_pipeline.sensor_inputs import (
     ImuSteps,
     ImuTrial,
     MarkerCollector,
+    note_missing,
     parse_markers,
     parse_sensors,
 )
@@ -251,6 +252,7 @@ class JointStateNode(ExoNode):
         if step is None:
             return
         t, readings, (stamp, _) = step
+        note_missing(self.stats, readings, self.mounts)
         try:
             if self.estimator is None:
                 trial = ImuTrial([(t, readings)], self.sensor_cfg, self.mounts)

@@ -42,7 +42,7 @@ def _by_name(msg, field):
     return np.array([getattr(msg, field)[names.index(c)] for c in COORDINATES])
 
 
-def _replay(live, ctx, raw, bag, input_topics):
+def _replay(live, ctx, raw, bag, input_topics, cut=CUT, drop=lambda m: False):
     cfg = parse_config(raw)
     suite = Suite(raw, ctx, "events", only=("joint_state", "inverse_dynamics"))
     joint, dyn = suite.nodes
@@ -60,7 +60,8 @@ def _replay(live, ctx, raw, bag, input_topics):
             m
             for m in read_raw(bag)
             if m.topic in consumers
-            and m.log_ns * 1e-9 <= CUT + (0.02 if "forceplate" in m.topic else 0.0)
+            and m.log_ns * 1e-9 <= cut + (0.02 if "forceplate" in m.topic else 0.0)
+            and not drop(m)
         ]
         player = Player(driver)
         pubs = {player.publisher(m.topic, m.msgtype) for m in messages}
@@ -111,6 +112,58 @@ def test_imu_live_equals_offline(rclpy_context, live):
              "position_variance": 1e-12, "effort": 1e-7}  # fmt: skip
     assert all(worst[k] <= bound[k] for k in bound), worst
     assert "IMU steps fused incomplete after imu_flush" not in joint.stats.notes
+
+
+@pytest.mark.slow
+def test_imu_loss_is_counted_and_the_estimate_recovers(rclpy_context, live, tmp_path):
+    """10 % random loss on one IMU for 1 s (issue 19's fault injection): every step fused
+    without the sensor is counted for it, live equals offline on the same surviving
+    samples, and once the loss is over the estimate returns to the uninterrupted one.
+    """
+    import random
+
+    from exo_io.bagio import open_writer
+
+    bag = live.BAG.parent / "imu_walk_5kmh"
+    raw = params.read_yaml(live.CONFIG.parent / "imu_walk.yaml")
+    imu_topics = [topics.imu(s) for s in raw["sensors"]["imu"]]
+    lost, window, cut = topics.imu("shank_r"), (0.5, 1.5), 2.5
+    rng = random.Random(11)
+    dropped = {m.log_ns for m in read_raw(bag) if m.topic == lost
+               and window[0] <= m.log_ns * 1e-9 < window[1] and rng.random() < 0.1}
+    assert 10 <= len(dropped) <= 40
+    lossy = tmp_path / "lossy"
+    with open_writer(lossy) as w:  # the same loss, for the offline runs
+        for m in read_bag(bag):
+            if not (m.topic == lost and m.log_ns in dropped):
+                w.write(m.topic, m.msgtype, m.stamp, m.msg, log_t=m.log_ns * 1e-9)
+    cfg, joint, _dyn, est, tor = _replay(
+        live, rclpy_context, raw, bag, imu_topics, cut,
+        lambda m: m.topic == lost and m.log_ns in dropped)  # fmt: skip
+    key = f"{lost}: fusion steps without this sensor"
+    assert joint.stats.notes[key] == len(dropped)
+    assert all(joint.stats.notes[f"{t}: fusion steps without this sensor"] == 0
+               for t in imu_topics if t != lost)  # fmt: skip
+    offline = process_trial(load_trial(lossy, cfg), cfg)
+    assert offline.stats.notes[key] == len(dropped)
+    n = sum(e.t <= cut for e in offline.estimates)
+    worst = _compare(est, tor, offline.estimates[:n], offline.tau)
+    # the bounds of test_imu_live_equals_offline (in-node round-off), over a longer replay
+    bound = {"position": 1e-10, "velocity": 1e-10, "acceleration": 1e-8,
+             "position_variance": 1e-12, "effort": 1e-7}  # fmt: skip
+    assert all(worst[k] <= bound[k] for k in bound), worst
+    # Recovery: from 0.5 s after the loss the joint angles are the uninterrupted run's to a
+    # tenth of the estimate's own published std (the loss is then invisible in the output).
+    clean = process_trial(load_trial(bag, cfg), cfg)
+    t = np.array([e.t for e in clean.estimates[:n]])
+    late = t >= window[1] + 0.5
+    q_live = np.array([_by_name(m, "position") for m in est])[late]
+    q_clean = np.array([e.q for e in clean.estimates[:n]])[late]
+    std = np.sqrt(np.array([e.var_q for e in clean.estimates[:n]])[late])
+    ratio = np.abs(q_live - q_clean)[:, 2:] / std[:, 2:]  # the angles
+    print(f"IMU loss: {len(dropped)} samples; after recovery max |live - clean| / std = "
+          f"{ratio.max():.4f} ({np.rad2deg(np.abs(q_live - q_clean)[:, 2:].max()):.4f} deg)")
+    assert ratio.max() <= 0.1
 
 
 def test_markers_live_equals_offline_causal(rclpy_context, live):
