@@ -95,6 +95,13 @@ MUTANTS = (
         "return float(np.std(fa[d:] + fb[: n - d]))",
         ("tests/validation/test_capacitive_walk.py",),
     ),
+    Mutant(
+        "synthetic marker artefacts applied in the world frame",
+        "exo_sensors/markers.py",
+        "return np.array([self.data.oMf[f].act(np.asarray(d, float))",
+        "return np.array([self.data.oMf[f].translation + np.asarray(d, float)",
+        ("tests/exo_sim/test_marker_artefacts.py",),
+    ),
 )
 
 

@@ -36,6 +36,11 @@ def add_synth_sensor_arguments(p: Any) -> None:
     g.add_argument("--marker-noise", type=cli_args.non_negative, default=1.0,
                    help="marker noise std, mm")
     g.add_argument("--occlusions", type=int, default=0, help="occlusion gaps (0.03-0.3 s)")
+    g.add_argument("--marker-placement", type=cli_args.non_negative, default=0.0,
+                   help="each marker's constant placement error, std per axis, mm")
+    g.add_argument("--marker-skin", type=cli_args.non_negative, default=0.0,
+                   help="soft-tissue motion of a thigh marker, mm per rad of knee motion "
+                   "(shank 0.5, pelvis and foot 0.3 of it)")
     g.add_argument("--no-joint-states", action="store_true", help="omit /joint_states/measured")
 
 

@@ -408,6 +408,8 @@ class SynthSensors:
     marker_rate: float = 100.0
     marker_noise_mm: float = 1.0
     occlusions: int = 0
+    marker_placement_mm: float = 0.0  # exo_sim.marker_artefacts: placement error std
+    marker_skin_mm: float = 0.0  # and soft-tissue motion per rad of the driving joint
 
 
 def sensor_config(biped: Biped, s: SynthSensors) -> dict[str, Any]:
@@ -440,11 +442,21 @@ def synth_sensor_events(
             for i, seg in enumerate(st.segments):
                 events.append((float(t), _imu_writer(writer, s, st, k, i, seg, noise)))
     if s.markers:
+        from exo_sim import marker_artefacts as ma  # synthesis only
+
         mmap = MarkerMap()
-        model = MarkerModel(biped, helen_hayes_layout(biped, mmap, subject.hip_separation))
+        layout = helen_hayes_layout(biped, mmap, subject.hip_separation)
         t_m = np.arange(round(duration * s.marker_rate)) / s.marker_rate
         q = kin.coordinates(t_m)
-        xyz = np.array([model.positions(qq) for qq in q])
+        if s.marker_placement_mm > 0 or s.marker_skin_mm > 0:  # own stream: noise unchanged
+            art = np.random.default_rng(seed + 104729)
+            layout = ma.misplaced(layout, s.marker_placement_mm, art)
+            skin = ma.skin_offsets(layout, q, s.marker_skin_mm, art)
+            model = MarkerModel(biped, layout)
+            xyz = np.array([model.positions(qq, d) for qq, d in zip(q, skin, strict=True)])
+        else:
+            model = MarkerModel(biped, layout)
+            xyz = np.array([model.positions(qq) for qq in q])
         xyz += rng.normal(0.0, s.marker_noise_mm * 1e-3, xyz.shape)
         for _ in range(s.occlusions):
             j = int(rng.integers(len(model.names)))
@@ -523,6 +535,8 @@ def synth_sensors_from_args(args: Any) -> SynthSensors:
         marker_rate=args.marker_rate,
         marker_noise_mm=args.marker_noise,
         occlusions=args.occlusions,
+        marker_placement_mm=args.marker_placement,
+        marker_skin_mm=args.marker_skin,
     )
 
 

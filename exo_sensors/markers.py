@@ -249,10 +249,15 @@ class MarkerModel:
             self.frames.append(self.model.addFrame(frame, False))
         self.data = self.model.createData()
 
-    def positions(self, q: np.ndarray) -> np.ndarray:
-        """(M, 3) marker positions at ``COORDINATES``-order ``q``."""
+    def positions(self, q: np.ndarray, offsets: np.ndarray | None = None) -> np.ndarray:
+        """(M, 3) marker positions at ``COORDINATES``-order ``q``, each moved by its row of
+        ``offsets`` (M, 3; m, in its segment's frame) when given.
+        """
         pin.framesForwardKinematics(self.model, self.data, self.biped.to_pin(q))
-        return np.array([self.data.oMf[f].translation for f in self.frames])
+        if offsets is None:
+            return np.array([self.data.oMf[f].translation for f in self.frames])
+        return np.array([self.data.oMf[f].act(np.asarray(d, float))
+                         for f, d in zip(self.frames, offsets, strict=True)])
 
 
 def reconstruct_trial(
