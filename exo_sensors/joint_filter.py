@@ -12,7 +12,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from filterpy.kalman import KalmanFilter
 from scipy.interpolate import make_interp_spline
 from scipy.signal import butter, filtfilt
 
@@ -234,21 +233,30 @@ class KalmanBank:
             fs[k] = np.where(run[:, None, None], m[:3, :3], eye)
             qs[k] = np.where(run[:, None, None], _full(m[3:9, 9]), zero)
         qs *= self._q_scale[:, None, None]
-        x_out = np.full((n_t, n, 3), np.nan)
-        v_out = np.full((n_t, n, 3), np.nan)
-        kf = KalmanFilter(dim_x=3, dim_z=1)  # its smoother, per coordinate
-        for i in range(n):
-            valid = np.isfinite(xs[:, i, 0, 0])
-            if not valid.any():
-                continue
-            first = int(np.argmax(valid))
-            # filterpy's smoother uses Fs[k+1], Qs[k+1] to predict step k+1 from k.
-            xsm, psm, _, _ = kf.rts_smoother(
-                xs[first:, i], ps[first:, i], fs[first:, i], qs[first:, i]
-            )
-            x_out[first:, i] = xsm[:, :, 0]
-            v_out[first:, i] = np.diagonal(psm, axis1=1, axis2=2)
+        valid = np.isfinite(xs[:, :, 0, 0])  # (T, n): a coordinate is valid from its start
+        xs = np.where(valid[:, :, None, None], xs, 0.0)
+        ps = np.where(valid[:, :, None, None], ps, eye)
+        x_sm, p_sm = rts_backward(xs, ps, fs, qs)
+        x_out = np.where(valid[:, :, None], x_sm[..., 0], np.nan)
+        v_out = np.where(valid[:, :, None], np.diagonal(p_sm, axis1=2, axis2=3), np.nan)
         return x_out, v_out
+
+
+def rts_backward(xs: np.ndarray, ps: np.ndarray, fs: np.ndarray, qs: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """The Rauch-Tung-Striebel backward pass (filterpy's ``rts_smoother``) for independent
+    filters at once: ``xs`` (T, n, 3, 1) and ``ps`` (T, n, 3, 3) the filtered states and
+    covariances, ``fs``/``qs`` (T, n, 3, 3) the transition and process noise that predict
+    step k from k - 1. Returns the smoothed states and covariances.
+    """
+    x, p = xs.copy(), ps.copy()
+    for k in range(xs.shape[0] - 2, -1, -1):
+        f, ft = fs[k + 1], np.swapaxes(fs[k + 1], 1, 2)
+        pp = f @ p[k] @ ft + qs[k + 1]
+        gain = p[k] @ ft @ np.linalg.inv(pp)
+        x[k] += gain @ (x[k + 1] - f @ x[k])
+        p[k] += gain @ (p[k + 1] - pp) @ np.swapaxes(gain, 1, 2)
+    return x, p
 
 
 def steady_acc_variance(bank_factory: object, dt: float, steps: int = 20000) -> np.ndarray:

@@ -119,14 +119,16 @@ def _per_coordinate_bank(t, z, settings, scales):
         out.append(row)
         hist.append(step_hist)
     smoothed = np.full((len(t), n, 3), np.nan)
+    smoothed_var = np.full((len(t), n, 3), np.nan)
     for i, kf in enumerate(kfs):
         xs = np.array([h[i][0] for h in hist])
         first = int(np.argmax(np.isfinite(xs[:, 0, 0])))
-        xsm, _, _, _ = kf.rts_smoother(
+        xsm, psm, _, _ = kf.rts_smoother(
             xs[first:], *(np.array([h[i][j] for h in hist[first:]]) for j in (1, 2, 3))
         )
         smoothed[first:, i] = xsm[:, :, 0]
-    return np.array(out), smoothed
+        smoothed_var[first:, i] = np.diagonal(psm, axis1=1, axis2=2)
+    return np.array(out), (smoothed, smoothed_var)
 
 
 def test_block_bank_equals_a_filter_per_coordinate():
@@ -149,10 +151,16 @@ def test_block_bank_equals_a_filter_per_coordinate():
             for e in (bank.step(tk, zk) for tk, zk in zip(t, z, strict=True))
         ]
     )
-    want, want_smoothed = _per_coordinate_bank(t, z, settings, scales)
+    want, (want_smoothed, want_var) = _per_coordinate_bank(t, z, settings, scales)
     scale = np.nanmax(np.abs(want), axis=(0, 2), keepdims=True)
     assert np.array_equal(np.isnan(got), np.isnan(want))
     assert np.nanmax(np.abs(got - want) / scale) < 1e-12
-    smoothed, _ = bank.smooth()
+    smoothed, var = bank.smooth()  # the bank's batched backward pass against filterpy's
     assert np.array_equal(np.isnan(smoothed), np.isnan(want_smoothed))
     assert np.nanmax(np.abs(smoothed - want_smoothed)) < 1e-12 * np.nanmax(np.abs(want_smoothed))
+    want_var[np.isnan(want_smoothed)] = np.nan  # a never-started filter has no variance
+    assert np.array_equal(np.isnan(var), np.isnan(want_var))
+    # round-off of the same equations multiplied in another order: below cond(P_pred) x eps
+    # (variances 1e-9 rad^2 to 1e4 rad^2/s^4 at a start: about 4e7 x 2.2e-16 = 1e-8)
+    rel = np.abs(var - want_var) / np.nanmax(np.abs(want_var), axis=(0, 1))
+    assert np.nanmax(rel) < 1e-9
