@@ -162,6 +162,12 @@ def add_export_report_parsers(sub: Any) -> None:
     e.add_argument("--sto", metavar="DIR",
                    help="write inverse_dynamics.sto, coordinates.mot, ground_reactions.mot")
     e.add_argument("--csv", metavar="DIR", help="write joint_states.csv, joint_torques.csv")
+    e.add_argument("--model", metavar="M.osim",
+                   help="OpenSim model: --sto writes its coordinates (offsets undone, its knee "
+                   "coordinate) and its knee coordinate's generalized force")
+    e.add_argument("--lumbar", type=float, default=0.0, metavar="DEG",
+                   help="with --model: the torso's lumbar extension the subject was built "
+                   "at, degrees (default 0; exo import opensim used the trial's mean)")
     e.set_defaults(func=cli_args.lazy("exo_io.sto_export:cmd_export"))
     r = sub.add_parser("report", help="gait-cycle plots and an HTML page of an output bag")
     r.add_argument("bag", help="output bag of exo process")

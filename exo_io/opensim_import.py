@@ -159,7 +159,8 @@ def project_coordinates(ik: Table, os_: OsimSubject | None, hip: np.ndarray) -> 
     }
     for i, side in enumerate(("r", "l")):
         q[f"hip_{side}"] = c(f"hip_flexion_{side}") * deg - tilt_off + thigh_off
-        q[f"knee_{side}"] = -c(knee[i]) * deg + thigh_off - shank_off
+        q[f"knee_{side}"] = (os_.project_knee(c(knee[i]) * deg) if os_
+                             else -c(knee[i]) * deg + thigh_off - shank_off)
         q[f"ankle_{side}"] = c(f"ankle_angle_{side}") * deg - shank_off
     out = np.column_stack([q[name] for name in COORDINATES])
     if not np.isfinite(out).all():

@@ -11,8 +11,10 @@ planar model; the formulas and what is refused: ``docs/import.md``.
 
 from __future__ import annotations
 
+import itertools
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, replace
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -314,6 +316,21 @@ class OsimSubject:
     shank_offset: float
     hip_in_pelvis: np.ndarray
     knee_coordinate: tuple[str, str]
+    knee_map: KneeMap
+    knee_geometry: KneeGeometry
+
+    def project_knee(self, q: Any) -> Any:
+        """The project's knee angle at OpenSim knee coordinate ``q`` (rad)."""
+        return -self.knee_map.theta(q) + self.thigh_offset - self.shank_offset
+
+    def knee_coordinate_of(self, knee: Any) -> np.ndarray:
+        """OpenSim's knee coordinate (rad) at the project's knee angle ``knee``."""
+        return self.knee_map.coordinate(self.thigh_offset - self.shank_offset
+                                        - np.asarray(knee, float))
+
+    def dknee_dq(self, q: Any) -> Any:
+        """d(project knee angle)/d(OpenSim knee coordinate) at ``q``."""
+        return -self.knee_map.dtheta(q)
 
 
 def _rot2(a: float) -> np.ndarray:
@@ -321,30 +338,175 @@ def _rot2(a: float) -> np.ndarray:
     return np.array([[c, -s], [s, c]])
 
 
-def _knee_axes(knee: Joint) -> tuple[Axis | None, Axis | None, str]:
-    """The knee's X and Y translation axes and its flexion coordinate. The flexion must be
-    the coordinate itself about the femur's Z axis; rotations about X or Y coupled to it
-    (Rajagopal) are out of the sagittal plane and dropped.
+KNEE_GRID_REFINE = 8  # grid points per knot interval where the knee is sampled
+MAX_ANKLE_ERROR = 0.005  # m: in-plane ankle position, planar knee against the model's
+MAX_RESIDUAL_ROTATION = 0.35  # rad: tibia rotation left once the flexion is taken out
+DEFAULT_KNEE_RANGE = (-2.0944, 2.0944)  # rad, where a knee without splines is sampled
+
+
+@dataclass(frozen=True)
+class KneeMap:
+    """OpenSim's knee coordinate ``q`` (rad) against ``theta``, the tibia's rotation about
+    the femur's Z axis (rad, OpenSim's sense: negative in flexion) projected onto the femur's
+    sagittal plane: ``theta = slope q + intercept``, or a (not-a-knot) cubic spline through
+    ``(q_knots, theta_knots)`` for a knee whose projected flexion is not affine.
+    """
+
+    slope: float = 1.0
+    intercept: float = 0.0
+    q_knots: tuple[float, ...] = ()
+    theta_knots: tuple[float, ...] = ()
+
+    @cached_property
+    def _spline(self) -> Any:
+        return CubicSpline(np.asarray(self.q_knots, float), np.asarray(self.theta_knots, float))
+
+    def theta(self, q: Any) -> Any:
+        """The projected flexion at coordinate ``q`` (array or scalar, rad)."""
+        if not self.q_knots:
+            return self.slope * q + self.intercept
+        return self._spline(q)
+
+    def dtheta(self, q: Any) -> Any:
+        """d(theta)/dq at ``q``."""
+        if not self.q_knots:
+            return self.slope + 0.0 * np.asarray(q, float)
+        return self._spline(q, 1)
+
+    def coordinate(self, theta: Any) -> np.ndarray:
+        """The coordinate ``q`` at which the projected flexion is ``theta`` (the inverse)."""
+        th = np.asarray(theta, float)
+        if not self.q_knots:
+            return (th - self.intercept) / self.slope
+        qk, tk = np.asarray(self.q_knots), np.asarray(self.theta_knots)
+        order = np.argsort(tk)
+        q = np.interp(th, tk[order], qk[order])
+        for _ in range(6):  # Newton on the spline from the piecewise-linear inverse
+            q = q - (self._spline(q) - th) / self._spline(q, 1)
+        return np.asarray(q)
+
+
+def _closest_z_angle(r: np.ndarray) -> float:
+    """The rotation about Z nearest ``r`` (least squares over the matrix entries)."""
+    return float(np.arctan2(r[1, 0] - r[0, 1], r[0, 0] + r[1, 1]))
+
+
+def _knee_grid(knee: Joint, coord: str) -> np.ndarray:
+    """Where the knee is sampled: the union of its spline knots, each interval refined, or
+    :data:`DEFAULT_KNEE_RANGE`.
+    """
+    knots = {ax.function[1][0] for ax in knee.axes
+             if ax.coordinate == coord and ax.function[0] == "spline"}
+    if not knots:
+        return np.linspace(*DEFAULT_KNEE_RANGE, 25)
+    allk = np.unique(np.concatenate([np.asarray(k, float) for k in knots]))
+    grid = np.unique(np.concatenate([np.linspace(a, b, KNEE_GRID_REFINE + 1)
+                                     for a, b in itertools.pairwise(allk)]))
+    return grid
+
+
+def _component_knots(knee: Joint, coord: str, rp: np.ndarray, i: int) -> np.ndarray:
+    """Knots on which femur-frame component ``i`` of the knee centre is exactly a natural
+    cubic spline of an affine flexion: the knots of the one spline moving it, the grid when
+    several splines with different knots do, and three knots when it is linear or fixed.
+    """
+    sets = {ax.function[1][0] for ax in knee.axes
+            if ax.kind == "translation" and ax.coordinate == coord
+            and ax.function[0] == "spline" and abs((rp @ ax.axis)[i]) > 0.0}
+    if len(sets) == 1:
+        return np.asarray(next(iter(sets)), float)
+    return _knee_grid(knee, coord) if sets else np.array([-3.0, 0.0, 3.0])
+
+
+def _affine_flexion(knee: Joint, coord: str) -> tuple[float, float] | None:
+    """(slope, intercept) of theta(q) when the knee is one rotation, a LinearFunction of
+    the coordinate, about an axis along the femur's Z (offset frames turned alike); else None.
+    """
+    if knee.kind == "PinJoint":
+        n, (a, b) = np.array([0.0, 0.0, 1.0]), (1.0, 0.0)
+    else:
+        rots = [ax for ax in knee.axes if ax.kind == "rotation"
+                and not (ax.function[0] == "constant" and ax.function[1][0] == 0.0)]
+        if len(rots) != 1 or rots[0].coordinate != coord or rots[0].function[0] != "linear":
+            return None
+        n, (a, b) = rots[0].axis / np.linalg.norm(rots[0].axis), rots[0].function[1]
+    rp, rc = _euler(knee.parent_offset[1]), _euler(knee.child_offset[1])
+    z = (rp @ n)[2]
+    if not (np.array_equal(rp, rc) and abs(z) > 1.0 - 1e-12):
+        return None
+    sign = float(np.sign(z))
+    return sign * a, sign * b
+
+
+@dataclass(frozen=True)
+class KneeGeometry:
+    """The knee mapped onto the femur's sagittal plane: the flexion map, the knee centre's
+    translation ``t(q)`` from the parent offset (femur frame, X and Y) on the knots
+    ``q_x``/``q_y``, and the out-of-plane parts measured over the grid (rad, m).
+    """
+
+    coordinate: str
+    flexion: KneeMap
+    translation: Any  # q -> femur-frame (X, Y) of the knee centre from the parent offset
+    q_x: np.ndarray
+    q_y: np.ndarray
+    moves: bool
+    residual_rotation: float
+    ankle_in_plane: float
+    ankle_out_of_plane: float
+
+
+def _knee_geometry(knee: Joint, ankle_in_tibia: np.ndarray) -> KneeGeometry:
+    """Sample the knee's child-in-parent transform over its coordinate and project it onto
+    the femur's sagittal plane; refused when the projected flexion is not monotonic or the
+    out-of-plane part is large (:data:`MAX_ANKLE_ERROR`, :data:`MAX_RESIDUAL_ROTATION`).
     """
     coord = knee.coordinates[0] if knee.coordinates else ""
-    if np.any(np.abs(knee.parent_offset[1]) > 1e-6):
-        raise OsimError(f"joint {knee.name}: its frames are rotated against the femur's (as "
-                        "in Rajagopal's walker knee, flexing about the turned frame's X); "
-                        "the knee is read in the femur frame only, flexing about its Z")
-    flex = [a for a in knee.axes if a.kind == "rotation" and a.coordinate == coord
-            and abs(a.axis[2]) > 0.99]
-    if knee.kind == "CustomJoint" and coord and (
-            len(flex) != 1 or flex[0].function[0] != "linear"
-            or not np.allclose(np.sign(flex[0].axis[2]) * np.asarray(flex[0].function[1]),
-                               (1.0, 0.0))):
-        raise OsimError(f"joint {knee.name}: the flexion {coord!r} is not a rotation about "
-                        "the femur's Z axis equal to the coordinate (LinearFunction 1 0)")
-    tx = next((a for a in knee.axes if a.kind == "translation" and abs(a.axis[0]) > 0.99), None)
-    ty = next((a for a in knee.axes if a.kind == "translation" and abs(a.axis[1]) > 0.99), None)
     if knee.kind not in ("CustomJoint", "PinJoint") or not coord:
         raise OsimError(f"joint {knee.name}: a knee must be a CustomJoint or PinJoint with a "
                         "flexion coordinate")
-    return tx, ty, coord
+    grid = _knee_grid(knee, coord)
+    rp = _euler(knee.parent_offset[1])
+    ct = knee.child_offset[0]
+
+    def translation(q: float) -> np.ndarray:
+        return (rp @ _motion(knee, {coord: q})[1])[:2]
+
+    theta = np.empty(grid.size)
+    res, err, out = np.empty(grid.size), np.empty(grid.size), np.empty(grid.size)
+    for i, q in enumerate(grid):
+        r, p = _child_in_parent(knee, {coord: q})
+        theta[i] = _closest_z_angle(r)
+        resid = _rot_z(-theta[i]) @ r
+        res[i] = np.arccos(np.clip((np.trace(resid) - 1.0) / 2.0, -1.0, 1.0))
+        ankle3 = p + r @ ankle_in_tibia
+        centre = p + r @ ct
+        planar = centre[:2] + _rot2(theta[i]) @ (ankle_in_tibia - ct)[:2]
+        err[i] = float(np.hypot(*(ankle3[:2] - planar)))
+        out[i] = ankle3[2]
+    theta = np.unwrap(theta)
+    step = np.diff(theta)
+    if not (np.all(step > 0) or np.all(step < 0)):
+        raise OsimError(f"joint {knee.name}: its flexion about the femur's Z axis is not "
+                        f"monotonic in {coord!r} over [{grid[0]:.4g}, {grid[-1]:.4g}] rad; "
+                        "the planar knee needs one flexion angle per coordinate value")
+    where = f"joint {knee.name} over {coord!r} in [{grid[0]:.4g}, {grid[-1]:.4g}] rad"
+    if res.max() > MAX_RESIDUAL_ROTATION:
+        raise OsimError(f"{where}: the tibia turns {res.max():.3g} rad out of the femur's "
+                        f"sagittal plane, more than {MAX_RESIDUAL_ROTATION} rad")
+    if err.max() > MAX_ANKLE_ERROR:
+        raise OsimError(f"{where}: the planar knee puts the ankle {1e3 * err.max():.3g} mm "
+                        f"from the model's in the sagittal plane, more than "
+                        f"{1e3 * MAX_ANKLE_ERROR:g} mm")
+    affine = _affine_flexion(knee, coord)
+    flexion = (KneeMap(*affine) if affine is not None
+               else KneeMap(q_knots=tuple(grid), theta_knots=tuple(theta)))
+    t = np.array([translation(q) for q in grid])
+    moves = bool(np.max(np.abs(t - translation(0.0))) > 1e-12)
+    q_x, q_y = (_component_knots(knee, coord, rp, i) if affine is not None else grid
+                for i in (0, 1))
+    return KneeGeometry(coord, flexion, translation, q_x, q_y, moves, float(res.max()),
+                        float(err.max()), float(np.ptp(out)))
 
 
 def osim_subject(model: OsimModel, lumbar: float = 0.0, height: float | None = None,
@@ -371,12 +533,13 @@ def osim_subject(model: OsimModel, lumbar: float = 0.0, height: float | None = N
     hat_c = hat_c3[:2] - hip
     tilt_offset = float(np.arctan2(-hat_c[0], hat_c[1]))  # turns the COM onto the z axis
     # Thigh: femur frame turned onto the hip-knee line at knee angle 0.
-    tx, ty, knee_coord = _knee_axes(knee_j)
+    geo = _knee_geometry(knee_j, ankle_j.parent_offset[0])
+    knee_coord = geo.coordinate
     fem_shift = hip_j.child_offset[0][:2]  # femur origin relative to the hip centre: -shift
     knee_p = knee_j.parent_offset[0][:2] - fem_shift
 
-    def knee_at(angle: float) -> np.ndarray:
-        return knee_p + np.array([tx.value(angle) if tx else 0.0, ty.value(angle) if ty else 0.0])
+    def knee_at(q: float) -> np.ndarray:
+        return knee_p + geo.translation(q)
 
     knee0 = knee_at(0.0)
     thigh_len = float(np.hypot(*knee0))
@@ -425,28 +588,28 @@ def osim_subject(model: OsimModel, lumbar: float = 0.0, height: float | None = N
     hip_sep = float(2 * abs(hip_j.parent_offset[0][2]))
     subject = replace(subject, foot=FootGeometry(heel_x=float(calcn[0]), toe_x=toe_x,
                                                  sole_z=sole_z),
-                      hip_separation=hip_sep, knee_path=_knee_path(
-                          tx, ty, knee_p, knee0, thigh_offset, shank_offset))
+                      hip_separation=hip_sep,
+                      knee_path=_knee_path(geo, knee_p, knee0, thigh_offset, shank_offset))
     return OsimSubject(subject, model, lumbar, tilt_offset, thigh_offset, shank_offset,
-                       hip, (knee_coord, knee_coord.replace("_r", "_l")))
+                       hip, (knee_coord, knee_coord.replace("_r", "_l")), geo.flexion, geo)
 
 
-def _knee_path(tx: Axis | None, ty: Axis | None, knee_p: np.ndarray, knee0: np.ndarray,
+def _knee_path(geo: KneeGeometry, knee_p: np.ndarray, knee0: np.ndarray,
                thigh_offset: float, shank_offset: float) -> KneePath | None:
-    """The knee centre's offset from its position at knee angle 0 in the femur frame, as a
-    function of the project's knee angle k = thigh_offset - shank_offset - knee_angle; None
+    """The knee centre's offset from its position at coordinate 0 in the femur frame, as a
+    function of the project's knee angle k = thigh_offset - shank_offset - theta(q); None
     for a fixed knee centre.
     """
-    def knots(ax: Axis | None, i: int) -> tuple[tuple[float, ...], tuple[float, ...]]:
-        x = np.asarray(ax.function[1][0] if ax and ax.function[0] == "spline"
-                       else (-3.0, 0.0, 3.0), float)
-        y = np.array([ax.value(v) if ax else 0.0 for v in x])
-        k = thigh_offset - shank_offset - x[::-1]
-        return tuple(k), tuple(knee_p[i] + y[::-1] - knee0[i])
-
-    if all(ax is None or ax.function[0] != "spline" for ax in (tx, ty)):
+    if not geo.moves:
         return None
-    (ax_, x), (az, z) = knots(tx, 0), knots(ty, 1)
+
+    def knots(q: np.ndarray, i: int) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        k = thigh_offset - shank_offset - geo.flexion.theta(q)
+        y = knee_p[i] + np.array([geo.translation(v)[i] for v in q]) - knee0[i]
+        order = np.argsort(k)
+        return tuple(k[order]), tuple(y[order])
+
+    (ax_, x), (az, z) = knots(geo.q_x, 0), knots(geo.q_y, 1)
     return KneePath(ax_, x, az, z, tilt=-thigh_offset)
 
 

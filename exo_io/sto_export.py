@@ -17,6 +17,11 @@ z = Y). ``hip_flexion`` and ``ankle_angle`` equal the project's hip and ankle, a
 ``knee_angle = -knee`` (OpenSim's knee angle is negative in flexion), so the knee moment
 changes sign too. ``pelvis_tx``/``pelvis_ty`` are the project's base point (the hip-centre
 midpoint), not an OpenSim model's pelvis origin, and the pelvis residuals are about it.
+
+With a model (``--model M.osim``, :mod:`exo_io.osim_subject`), the angles are the model's own
+coordinates (the HAT, thigh and shank offsets undone, the knee coordinate through the model's
+knee map) and its knee column is that coordinate's generalized force: the project's knee
+torque times d(knee)/dq (virtual work), named after the model's knee coordinate.
 """
 
 from __future__ import annotations
@@ -26,11 +31,12 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import SimpleNamespace
+from typing import Any
 from xml.sax.saxutils import escape
 
 import numpy as np
 
-from exo_core.errors import InputError
+from exo_core.errors import ExoError, InputError
 from exo_core.names import COORDINATES, FEET
 from exo_io.bagio import bag_topics, read_bag
 from exo_msgs_py import topics
@@ -62,10 +68,46 @@ class ExportError(InputError):
     """Raised for a bag that lacks what an export needs."""
 
 
-def generalized_force_label(coordinate: str) -> str:
+def generalized_force_label(coordinate: str, model: Any = None) -> str:
     """OpenSim's ID column of a project coordinate: ``<coord>_moment`` or ``<coord>_force``."""
-    name = OPENSIM_COORDINATES[coordinate][0]
+    name = _names(model)[coordinate]
     return f"{name}_force" if coordinate in TRANSLATIONS else f"{name}_moment"
+
+
+def _names(model: Any) -> dict[str, str]:
+    """Project coordinate -> OpenSim coordinate name (the model's knee coordinate if given)."""
+    names = {c: n for c, (n, _) in OPENSIM_COORDINATES.items()}
+    if model is not None:
+        names["knee_r"], names["knee_l"] = model.knee_coordinate
+    return names
+
+
+def model_coordinates(q: np.ndarray, model: Any) -> np.ndarray:
+    """Project coordinates (T, 9; rad, m) -> the model's OpenSim coordinates in
+    :data:`COORDINATES` order (rad; the pelvis translations stay the base point).
+    """
+    q = np.asarray(q, float).reshape(-1, len(COORDINATES))
+    out, i = q.copy(), COORDINATES.index
+    out[:, i("pelvis_tilt")] = q[:, i("pelvis_tilt")] - model.tilt_offset
+    for s in ("r", "l"):
+        out[:, i(f"hip_{s}")] = q[:, i(f"hip_{s}")] + model.tilt_offset - model.thigh_offset
+        out[:, i(f"knee_{s}")] = model.knee_coordinate_of(q[:, i(f"knee_{s}")])
+        out[:, i(f"ankle_{s}")] = q[:, i(f"ankle_{s}")] + model.shank_offset
+    return out
+
+
+def model_forces(tau: np.ndarray, q: np.ndarray, model: Any) -> np.ndarray:
+    """Project generalized forces (T, 9) -> the model's coordinates' (COORDINATES order):
+    the knee's times d(project knee)/dq at the frame's knee coordinate; the others are
+    unchanged by the constant offsets.
+    """
+    tau = np.asarray(tau, float).reshape(-1, len(COORDINATES))
+    qm = model_coordinates(q, model)
+    out = tau.copy()
+    for s in ("r", "l"):
+        k = COORDINATES.index(f"knee_{s}")
+        out[:, k] = tau[:, k] * model.dknee_dq(qm[:, k])
+    return out
 
 
 def write_table(path: str | Path, title: str, labels: Sequence[str], data: np.ndarray,
@@ -91,28 +133,45 @@ def write_table(path: str | Path, title: str, labels: Sequence[str], data: np.nd
     return p
 
 
-def _columns(values: np.ndarray, scale_angles: float = 1.0) -> np.ndarray:
-    """(T, 9) in COORDINATES order -> OpenSim's order and signs (angles times ``scale``)."""
+def _columns(values: np.ndarray, scale_angles: float = 1.0, signs: bool = True) -> np.ndarray:
+    """(T, 9) in COORDINATES order -> OpenSim's order and (``signs``) signs, angles times
+    ``scale``.
+    """
     out = []
     for c in ORDER:
-        sign = OPENSIM_COORDINATES[c][1]
+        sign = OPENSIM_COORDINATES[c][1] if signs else 1.0
         scale = 1.0 if c in TRANSLATIONS else scale_angles
         out.append(sign * scale * values[:, COORDINATES.index(c)])
     return np.column_stack(out)
 
 
-def write_id_sto(path: str | Path, t: np.ndarray, tau: np.ndarray) -> Path:
-    """Inverse-dynamics generalized forces (``tau``: (T, 9), COORDINATES order, N m / N)."""
-    labels = ["time", *(generalized_force_label(c) for c in ORDER)]
-    data = np.column_stack([t, _columns(np.asarray(tau, float).reshape(-1, len(COORDINATES)))])
+def write_id_sto(path: str | Path, t: np.ndarray, tau: np.ndarray, model: Any = None,
+                 q: np.ndarray | None = None) -> Path:
+    """Inverse-dynamics generalized forces (``tau``: (T, 9), COORDINATES order, N m / N);
+    with ``model`` (an :class:`exo_io.osim_subject.OsimSubject`) the model's, which needs
+    the frames' coordinates ``q``.
+    """
+    labels = ["time", *(generalized_force_label(c, model) for c in ORDER)]
+    tau = np.asarray(tau, float).reshape(-1, len(COORDINATES))
+    if model is not None:
+        if q is None:
+            raise ExportError(f"{path}: the model's knee moment needs the joint states")
+        tau = model_forces(tau, q, model)
+    data = np.column_stack([t, _columns(tau, signs=model is None)])
     return write_table(path, "Inverse Dynamics Generalized Forces", labels, data, False)
 
 
-def write_coordinates_mot(path: str | Path, t: np.ndarray, q: np.ndarray) -> Path:
-    """Joint angles in degrees and pelvis translations in m (``q``: (T, 9), rad / m)."""
-    labels = ["time", *(OPENSIM_COORDINATES[c][0] for c in ORDER)]
-    data = np.column_stack([t, _columns(np.asarray(q, float).reshape(-1, len(COORDINATES)),
-                                        180.0 / np.pi)])
+def write_coordinates_mot(path: str | Path, t: np.ndarray, q: np.ndarray,
+                          model: Any = None) -> Path:
+    """Joint angles in degrees and pelvis translations in m (``q``: (T, 9), rad / m); with
+    ``model`` the model's coordinates (:func:`model_coordinates`).
+    """
+    names = _names(model)
+    labels = ["time", *(names[c] for c in ORDER)]
+    q = np.asarray(q, float).reshape(-1, len(COORDINATES))
+    if model is not None:
+        q = model_coordinates(q, model)
+    data = np.column_stack([t, _columns(q, 180.0 / np.pi, signs=model is None)])
     return write_table(path, "Coordinates", labels, data, True,
                        ("Units are S.I. units (second, meters, Newtons, ...)",
                         "Angles are in degrees."))
@@ -239,12 +298,15 @@ def read_output_series(bag: str | Path) -> OutputSeries:
     return out
 
 
-def export_sto(bag: str | Path, directory: str | Path) -> tuple[list[Path], list[str]]:
-    """Write the OpenSim files of an output bag into ``directory``; (paths, notes)."""
+def export_sto(bag: str | Path, directory: str | Path,
+               model: Any = None) -> tuple[list[Path], list[str]]:
+    """Write the OpenSim files of an output bag into ``directory``; (paths, notes).
+    ``model``: an :class:`exo_io.osim_subject.OsimSubject` for the model's coordinates.
+    """
     s = read_output_series(bag)
     d = Path(directory)
-    paths = [write_id_sto(d / "inverse_dynamics.sto", s.t, s.tau),
-             write_coordinates_mot(d / "coordinates.mot", s.t, s.q)]
+    paths = [write_id_sto(d / "inverse_dynamics.sto", s.t, s.tau, model, s.q),
+             write_coordinates_mot(d / "coordinates.mot", s.t, s.q, model)]
     notes = []
     if s.grf and s.grf_t is not None:
         paths.append(write_grf_mot(d / "ground_reactions.mot", s.grf_t, s.grf))
@@ -277,8 +339,18 @@ def cmd_export(args: argparse.Namespace) -> int:
     if not args.sto and not args.csv:
         raise ExportError("nothing to export: give --sto DIR and/or --csv DIR")
     written: list[Path] = []
+    model = None
+    if getattr(args, "model", None):
+        import math
+
+        from exo_io.osim_subject import osim_subject, read_osim
+
+        try:
+            model = osim_subject(read_osim(args.model), math.radians(args.lumbar))
+        except ExoError as exc:
+            raise ExportError(f"--model: {exc}") from None
     if args.sto:
-        paths, notes = export_sto(args.bag, args.sto)
+        paths, notes = export_sto(args.bag, args.sto, model)
         written += paths
         for n in notes:
             print(f"note: {n}")

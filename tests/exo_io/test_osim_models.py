@@ -15,11 +15,21 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
+from scipy.interpolate import CubicSpline
+from scipy.optimize import minimize_scalar
+from scipy.spatial.transform import Rotation
 
 from exo_cli import main as cli
+from exo_core.names import COORDINATES
+from exo_io import sto_export
+from exo_io.bagio import read_bag
 from exo_io.config import load_config
+from exo_io.opensim_import import import_opensim
 from exo_io.osim_subject import OsimError, osim_subject, read_osim
+
+ROOT = Path(__file__).resolve().parents[2]
 
 REL = 1e-8
 ZERO = '<Constant name="function"><value>0</value></Constant>'
@@ -200,17 +210,219 @@ def test_refusals(tmp_path: Path) -> None:
     # Legs of different mass cannot map onto the planar model's two equal legs.
     refused(_model(False).replace('<Body name="femur_l"><mass>8.0', '<Body name="femur_l">'
                                   '<mass>8.5'), "right leg weighs 13 kg and the left 13.5 kg")
-    # A knee whose flexion is not the coordinate itself about Z.
+    # A knee whose flexion about the femur's Z axis goes back and forth with the coordinate.
     refused(_model(False).replace(
         '<TransformAxis name="rotation1"><coordinates>knee_angle_r</coordinates><axis>0 0 1'
         f'</axis>{LIN}', '<TransformAxis name="rotation1"><coordinates>knee_angle_r'
-        '</coordinates><axis>0 0 1</axis><LinearFunction name="function"><coefficients> 0.5 0'
-        '</coefficients></LinearFunction>'), "flexion 'knee_angle_r' is not a rotation")
-    # Rajagopal's walker knee: both knee offset frames turned alike (the chain is aligned at
-    # zero), flexion about the turned frame's X (orientation as in Rajagopal2015 4.x).
+        f'</coordinates><axis>0 0 1</axis>{_spline((-2, -1, 0, 1), (-1, -1.5, 0, 1))}'),
+        "flexion about the femur's Z axis is not monotonic in 'knee_angle_r'")
+    # A tibia turning far out of the sagittal plane with flexion (0.6 rad about X).
+    refused(_model(True).replace(_spline((-2, -1, 0, 1), (-0.03, -0.01, 0, 0.01)),
+                                 _spline((-2, -1, 0, 1), (-0.6, -0.3, 0, 0.01))),
+            r"the tibia turns 0\.6\d* rad out of the femur's sagittal plane, more than 0\.35")
+    # A knee axis tilted 0.15 rad in the frontal plane swings the ankle sideways and, seen in
+    # the sagittal plane, shortens the shank by more than 5 mm at 120 deg of flexion.
     text = _model(False)
-    i = text.index('<CustomJoint name="knee_r">')
-    j = text.index('<CustomJoint name="ankle_r">')
+    i, j = text.index('<CustomJoint name="knee_r">'), text.index('<CustomJoint name="ankle_r">')
     knee = text[i:j].replace("<orientation>0 0 0</orientation>",
-                             "<orientation>-1.64157 1.44618 1.5708</orientation>")
-    refused(text[:i] + knee + text[j:], "knee_r: its frames are rotated against the femur's")
+                             "<orientation>0.15 0 0</orientation>").replace(
+        "<Constant name=\"function\"><value>-0.4</value></Constant>",
+        _spline((-2.0944, -1, 0), (-0.4, -0.4, -0.4)))
+    refused(text[:i] + knee + text[j:], r"puts the ankle \d+(\.\d+)? mm from the model's in")
+
+
+def test_non_unit_flexion_is_mapped(tmp_path: Path) -> None:
+    """A Gait2392-like knee flexing at half its coordinate: theta = 0.5 q."""
+    text = _model(False).replace(
+        '<TransformAxis name="rotation1"><coordinates>knee_angle_r</coordinates><axis>0 0 1'
+        f'</axis>{LIN}', '<TransformAxis name="rotation1"><coordinates>knee_angle_r'
+        '</coordinates><axis>0 0 1</axis><LinearFunction name="function"><coefficients> 0.5 0'
+        '</coefficients></LinearFunction>')
+    path = tmp_path / "half.osim"
+    path.write_text(text)
+    os_ = osim_subject(read_osim(path))
+    q = np.array([-1.2, -0.3, 0.0, 0.2])
+    # The knee centre is on the femur's Y axis (thigh and shank offsets 0): k = -q / 2.
+    assert os_.thigh_offset == os_.shank_offset == 0.0
+    np.testing.assert_array_equal(os_.project_knee(q), -0.5 * q)
+    np.testing.assert_array_equal(os_.dknee_dq(q), np.full(4, -0.5))
+    np.testing.assert_allclose(os_.knee_coordinate_of(-0.5 * q), q, rtol=0, atol=1e-15)
+
+
+# --------------------------------------------------------------------------- walker knee
+# Rajagopal2015's walker_knee_r (OpenSim 4.x) in structure: both offset frames turned by
+# its orientation (body-fixed X-Y-Z), flexion = rotation1 about the turned X, positive in
+# flexion; rotation2 (turned Z, ~femur X: ab/adduction) and rotation3 (turned Y, ~the tibia's
+# long axis) and the two translations (turned Y, turned Z, through a MultiplierFunction)
+# are splines of the knee angle. Knot values: every other knot of Rajagopal2015's.
+WALKER_ORIENTATION = (-1.64157, 1.44618, 1.5708)
+WALKER_AT = np.array([-0.008, -0.405, -0.0027])  # in the femur
+WALKER_CHILD_AT = np.array([-0.0083, -0.0039, -0.0015])  # in the tibia
+WALKER_ANKLE = np.array([-0.0103, -0.4385, 0.0])  # ankle joint centre in the tibia
+KX = (0.0, 0.349066, 0.698132, 1.0472, 1.39626, 1.74533, 2.0944)
+R2 = (0.0, 0.0226969, 0.0332049, 0.0308779, 0.0189295, 0.00443314, -0.0016782)
+R3 = (0.0, 0.109399, 0.18392, 0.229983, 0.254012, 0.262428, 0.261654)
+T1 = (0.0, 0.000835, 0.001251, 0.001391, 0.0014, 0.001421, 0.001599)
+T2 = (0.0, 0.001899, 0.003492, 0.004777, 0.005756, 0.006427, 0.006792)
+T_SCALE = 0.99
+
+
+def _multiplied(x: tuple[float, ...], y: tuple[float, ...]) -> str:
+    return (f'<MultiplierFunction name="function"><function>{_spline(x, y)}</function>'
+            f'<scale>{T_SCALE}</scale></MultiplierFunction>')
+
+
+def _walker_model() -> str:
+    text = _model(False)
+    o = " ".join(map(str, WALKER_ORIENTATION))
+    for s in ("r", "l"):
+        k = f"knee_angle_{s}"
+        axes = [("rotation1", k, "1 0 0", LIN), ("rotation2", k, "0 0 1", _spline(KX, R2)),
+                ("rotation3", k, "0 1 0", _spline(KX, R3)),
+                ("translation1", k, "0 1 0", _multiplied(KX, T1)),
+                ("translation2", k, "0 0 1", _multiplied(KX, T2)),
+                ("translation3", "", "1 0 0", ZERO)]
+        joint = _joint(f"walker_knee_{s}", f"femur_{s}", " ".join(map(str, WALKER_AT)),
+                       f"tibia_{s}", [k], axes, " ".join(map(str, WALKER_CHILD_AT)))
+        joint = joint.replace("<orientation>0 0 0</orientation>", f"<orientation>{o}"
+                              "</orientation>")
+        i = text.index(f'<CustomJoint name="knee_{s}">')
+        j = text.index(f'<CustomJoint name="ankle_{s}">')
+        text = text[:i] + joint + text[j:]
+    ankle = " ".join(map(str, WALKER_ANKLE))
+    return text.replace('"tibia_r_offset</socket_parent_frame><socket_child_frame>talus_r',
+                        '"tibia_r_offset</socket_parent_frame><socket_child_frame>talus_r'
+                        ).replace("<translation>0 -0.42 0</translation>",
+                                  f"<translation>{ankle}</translation>")
+
+
+def _walker_truth(q: float) -> tuple[float, np.ndarray, np.ndarray]:
+    """By hand, with SciPy's rotations: the tibia's rotation about the femur's Z nearest the
+    knee's (least squares, found by a scalar search), the knee centre (the child frame's
+    origin) and the ankle in the femur frame.
+    """
+    def f(y: tuple[float, ...]) -> float:
+        return float(CubicSpline(KX, y, bc_type="natural")(q))
+
+    o = Rotation.from_euler("XYZ", WALKER_ORIENTATION)  # intrinsic = body-fixed X-Y-Z
+    motion = (Rotation.from_rotvec([q, 0, 0]) * Rotation.from_rotvec([0, 0, f(R2)])
+              * Rotation.from_rotvec([0, f(R3), 0]))
+    r = (o * motion * o.inv()).as_matrix()
+    theta = minimize_scalar(
+        lambda a: float(np.sum((r - Rotation.from_rotvec([0, 0, a]).as_matrix()) ** 2)),
+        bounds=(-q - 0.5, -q + 0.5), method="bounded", options={"xatol": 1e-12}).x
+    centre = WALKER_AT + o.apply([0.0, T_SCALE * f(T1), T_SCALE * f(T2)])
+    return float(theta), centre, centre + r @ (WALKER_ANKLE - WALKER_CHILD_AT)
+
+
+def _walker(tmp_path: Path) -> tuple[Path, object]:
+    path = tmp_path / "walker.osim"
+    path.write_text(_walker_model())
+    return path, osim_subject(read_osim(path))
+
+
+def test_walker_knee_matches_hand_kinematics(tmp_path: Path) -> None:
+    path, os_ = _walker(tmp_path)
+    sub = _config(tmp_path, path.read_text(), "w")
+    # Thigh: hip (femur origin) to the knee centre at q = 0; shank: knee centre to ankle.
+    knee0 = WALKER_AT[:2]
+    assert sub.segments["thigh"].length == pytest.approx(math.hypot(*knee0), rel=REL)
+    shank = WALKER_ANKLE[:2] - WALKER_CHILD_AT[:2]
+    assert sub.segments["shank"].length == pytest.approx(math.hypot(*shank), rel=REL)
+    b = math.atan2(knee0[0], -knee0[1])  # thigh offset: the femur turned onto hip-knee
+    c = math.atan2(shank[0], -shank[1])
+    assert os_.thigh_offset == pytest.approx(b, abs=1e-12)
+    assert os_.shank_offset == pytest.approx(c, abs=1e-12)
+    kp = sub.knee_path
+    assert kp is not None  # knee: osim
+    rot = np.array([[math.cos(b), -math.sin(b)], [math.sin(b), math.cos(b)]])  # thigh->femur
+    _, centre0, _ = _walker_truth(0.0)
+    for q in np.linspace(0.0, 2.0944, 23):
+        theta, centre, _ = _walker_truth(q)
+        k = b - c - theta  # the project's knee angle: flexion positive
+        # The knee map: theta(q) is sampled on 8 points per knot interval and splined; that
+        # resampling is 4e-8 rad off the hand search (which is to 1e-12): 2e-7 rad allowed.
+        assert os_.project_knee(q) == pytest.approx(k, abs=2e-7)
+        assert os_.knee_coordinate_of(k) == pytest.approx(q, abs=2e-7)
+        # The knee path (femur axes) against the hand-composed centre: the same resampling,
+        # 1.2e-8 m off; 1e-7 m allowed (the path itself spans 7 mm).
+        off = rot @ np.array(kp.offset(os_.project_knee(q)))
+        np.testing.assert_allclose(off, centre[:2] - centre0[:2], rtol=0, atol=1e-7)
+    # Rajagopal's sign: the coordinate grows with flexion, at a slope that is not 1.
+    h = 1e-5
+    slope = (b - c - _walker_truth(0.3 + h)[0] - (b - c - _walker_truth(0.3 - h)[0])) / (2 * h)
+    assert 0.98 < slope < 1.02
+    assert abs(slope - 1.0) > 1e-3
+    assert os_.dknee_dq(0.3) == pytest.approx(slope, abs=1e-4)
+    # What is dropped, measured by hand: the ankle's sideways travel over 0-120 deg.
+    side = [_walker_truth(q)[2][2] for q in np.linspace(0.0, 2.0944, 23)]
+    assert os_.knee_geometry.ankle_out_of_plane == pytest.approx(np.ptp(side), abs=1e-3)
+
+
+def _ik_mot(path: Path, t: np.ndarray, knee_deg: np.ndarray) -> Path:
+    labels = ["time", "pelvis_tilt", "pelvis_tx", "pelvis_ty", "hip_flexion_r",
+              "knee_angle_r", "ankle_angle_r", "hip_flexion_l", "knee_angle_l",
+              "ankle_angle_l"]
+    rows = [[ti, 2.0, 0.1 * ti, 0.95, 10.0, k, -5.0, -10.0, k / 2, 3.0]
+            for ti, k in zip(t, knee_deg, strict=True)]
+    head = (f"Coordinates\nversion=1\nnRows={len(rows)}\nnColumns={len(labels)}\n"
+            "inDegrees=yes\nendheader\n")
+    path.write_text(head + "\t".join(labels) + "\n"
+                    + "\n".join("\t".join(f"{v:.10f}" for v in r) for r in rows) + "\n")
+    return path
+
+
+def test_import_with_walker_knee_gives_project_knee(tmp_path: Path) -> None:
+    path, os_ = _walker(tmp_path)
+    t = np.linspace(0.5, 1.0, 11)
+    knee_deg = np.linspace(2.0, 70.0, 11)  # Rajagopal: positive = flexion
+    ik = _ik_mot(tmp_path / "ik.mot", t, knee_deg)
+    data = ROOT / "validation" / "opensim_subject01_walk"
+    res = import_opensim(ik, data / "subject01_walk_grf.mot", data / "subject01_walk_grf.xml",
+                         tmp_path / "bag", model_path=path)
+    assert res.config["subject"]["knee"] == "osim"
+    q = np.array([np.asarray(m.msg.position, float)
+                  for m in read_bag(tmp_path / "bag", ["/joint_states/measured"])])
+    b, c = os_.thigh_offset, os_.shank_offset
+    for side, col, scale in (("r", COORDINATES.index("knee_r"), 1.0),
+                             ("l", COORDINATES.index("knee_l"), 0.5)):
+        want = [b - c - _walker_truth(math.radians(scale * d))[0] for d in knee_deg]
+        # The knee map's resampling (4e-8 rad, above) and 10 decimals of degrees in the .mot.
+        np.testing.assert_allclose(q[:, col], want, rtol=0, atol=2e-7, err_msg=side)
+    # Flexed: the project knee angle is positive and close to the coordinate.
+    assert q[-1, COORDINATES.index("knee_r")] == pytest.approx(math.radians(70.0), abs=0.02)
+
+
+def test_export_gives_the_walker_coordinate_and_its_generalized_force(tmp_path: Path) -> None:
+    _, os_ = _walker(tmp_path)
+    b, c = os_.thigh_offset, os_.shank_offset
+    q_osim = np.linspace(0.05, 1.4, 9)
+    k = np.array([b - c - _walker_truth(v)[0] for v in q_osim])
+    q = np.zeros((q_osim.size, len(COORDINATES)))
+    q[:, COORDINATES.index("knee_r")] = k
+    q[:, COORDINATES.index("knee_l")] = k
+    tau = np.zeros_like(q)
+    tau_k = np.linspace(-40.0, 60.0, q_osim.size)  # project knee torque, N m
+    tau[:, COORDINATES.index("knee_r")] = tau_k
+    t = np.arange(q_osim.size) * 0.01
+    mot = sto_export.write_coordinates_mot(tmp_path / "q.mot", t, q, os_)
+    sto = sto_export.write_id_sto(tmp_path / "id.sto", t, tau, os_, q)
+    labels, data = _read_storage(mot)
+    np.testing.assert_allclose(data[:, labels.index("knee_angle_r")], np.degrees(q_osim),
+                               rtol=0, atol=1e-4)
+    # Virtual work: tau_q dq = tau_k dk, dk/dq by central differences of the hand kinematics.
+    h = 1e-5
+    dk = np.array([(_walker_truth(v - h)[0] - _walker_truth(v + h)[0]) / (2 * h)
+                   for v in q_osim])
+    labels, data = _read_storage(sto)
+    np.testing.assert_allclose(data[:, labels.index("knee_angle_r_moment")], tau_k * dk,
+                               rtol=1e-4, atol=1e-7)
+    # The walker knee is positive in flexion: its moment has the project's sign (Gait2392's
+    # knee_angle is negative in flexion and its moment is the project's negated).
+    assert np.all(np.sign(data[:, labels.index("knee_angle_r_moment")]) == np.sign(tau_k))
+
+
+def _read_storage(path: Path) -> tuple[list[str], np.ndarray]:
+    lines = path.read_text().splitlines()
+    end = lines.index("endheader")
+    return lines[end + 1].split("\t"), np.loadtxt(lines[end + 2:], ndmin=2)
