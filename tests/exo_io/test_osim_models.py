@@ -231,22 +231,25 @@ def test_refusals(tmp_path: Path) -> None:
     refused(text[:i] + knee + text[j:], r"puts the ankle \d+(\.\d+)? mm from the model's in")
 
 
-def test_non_unit_flexion_is_mapped(tmp_path: Path) -> None:
-    """A Gait2392-like knee flexing at half its coordinate: theta = 0.5 q."""
+@pytest.mark.parametrize(("axis", "sign"), [("0 0 1", 1.0), ("0 0 -1", -1.0)])
+def test_non_unit_flexion_is_mapped(tmp_path: Path, axis: str, sign: float) -> None:
+    """A Gait2392-like knee turning by half its coordinate about +Z (theta = q / 2) or -Z
+    (theta = -q / 2, flexion positive as in Rajagopal's models).
+    """
     text = _model(False).replace(
         '<TransformAxis name="rotation1"><coordinates>knee_angle_r</coordinates><axis>0 0 1'
         f'</axis>{LIN}', '<TransformAxis name="rotation1"><coordinates>knee_angle_r'
-        '</coordinates><axis>0 0 1</axis><LinearFunction name="function"><coefficients> 0.5 0'
+        f'</coordinates><axis>{axis}</axis><LinearFunction name="function"><coefficients> 0.5 0'
         '</coefficients></LinearFunction>')
     path = tmp_path / "half.osim"
     path.write_text(text)
     os_ = osim_subject(read_osim(path))
     q = np.array([-1.2, -0.3, 0.0, 0.2])
-    # The knee centre is on the femur's Y axis (thigh and shank offsets 0): k = -q / 2.
+    # The knee centre is on the femur's Y axis (thigh and shank offsets 0): k = -theta.
     assert os_.thigh_offset == os_.shank_offset == 0.0
-    np.testing.assert_array_equal(os_.project_knee(q), -0.5 * q)
-    np.testing.assert_array_equal(os_.dknee_dq(q), np.full(4, -0.5))
-    np.testing.assert_allclose(os_.knee_coordinate_of(-0.5 * q), q, rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(os_.project_knee(q), -sign * 0.5 * q)
+    np.testing.assert_array_equal(os_.dknee_dq(q), np.full(4, -sign * 0.5))
+    np.testing.assert_allclose(os_.knee_coordinate_of(-sign * 0.5 * q), q, rtol=0, atol=1e-15)
 
 
 # --------------------------------------------------------------------------- walker knee
