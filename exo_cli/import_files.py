@@ -128,7 +128,12 @@ def cmd_config_from_osim(args: argparse.Namespace) -> int:
               f"{args.lumbar:g} deg lumbar extension)")
     notes = [f"OpenSim frames: HAT turned {math.degrees(os_.tilt_offset):.3f} deg, thigh "
              f"{math.degrees(os_.thigh_offset):.3f} deg, shank "
-             f"{math.degrees(os_.shank_offset):.3f} deg (exo import opensim applies them)"]
+             f"{math.degrees(os_.shank_offset):.3f} deg (exo import opensim applies them)",
+             f"Knee {os_.knee_coordinate[0]}: d(knee)/dq {float(os_.dknee_dq(0.0)):.4f} at 0; "
+             f"dropped out of plane: tibia turns up to "
+             f"{os_.knee_geometry.residual_rotation:.3f} rad, ankle "
+             f"{1e3 * os_.knee_geometry.ankle_in_plane:.1f} mm off in plane and "
+             f"{1e3 * os_.knee_geometry.ankle_out_of_plane:.0f} mm sideways"]
     if args.out:
         write_config(Path(args.out), cfg, origin, notes)
         print(f"wrote {args.out}")
