@@ -5,8 +5,10 @@ project's (``exo config --from-osim``, ``exo import opensim``).
 
 Gait2354, Gait2392, Gait10dof18musc and Rajagopal-style models; joints are found by their
 child body. The segment frames are OpenSim's turned onto the joint-centre lines, so the
-coordinate map (:func:`project_coordinates`) is a set of constant offsets and exact for a
-planar model; the formulas and what is refused: ``docs/import.md``.
+coordinate map is a set of constant offsets, plus the knee's (:class:`KneeMap`): its joint
+transform projected onto the femur's sagittal plane, the flexion a function of the knee
+coordinate (Rajagopal's walker knee included). The formulas and what is refused:
+``docs/import.md``.
 """
 
 from __future__ import annotations

@@ -16,6 +16,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 import pytest
 from scipy.interpolate import CubicSpline
 from scipy.optimize import minimize_scalar
@@ -23,6 +24,8 @@ from scipy.spatial.transform import Rotation
 
 from exo_cli import main as cli
 from exo_core.names import COORDINATES
+from exo_dynamics.inverse_dynamics import rnea_with_loads
+from exo_dynamics.model import build_biped
 from exo_io import sto_export
 from exo_io.bagio import read_bag
 from exo_io.config import load_config
@@ -423,6 +426,46 @@ def test_export_gives_the_walker_coordinate_and_its_generalized_force(tmp_path: 
     # The walker knee is positive in flexion: its moment has the project's sign (Gait2392's
     # knee_angle is negative in flexion and its moment is the project's negated).
     assert np.all(np.sign(data[:, labels.index("knee_angle_r_moment")]) == np.sign(tau_k))
+
+
+def _planar_ankle(q: float) -> np.ndarray:
+    """By hand: the ankle of the planar knee in the femur's (X, Y): the knee centre, then the
+    tibia's knee-to-ankle vector turned by the projected flexion.
+    """
+    theta, centre, _ = _walker_truth(q)
+    c, s = math.cos(theta), math.sin(theta)
+    return centre[:2] + np.array([[c, -s], [s, c]]) @ (WALKER_ANKLE - WALKER_CHILD_AT)[:2]
+
+
+@pytest.mark.parametrize("q0", [0.1, 0.5, 1.0])
+def test_walker_knee_in_the_dynamics_by_virtual_work(tmp_path: Path, q0: float) -> None:
+    """The project's own model (knee path, prismatic knee offsets, RNEA) with the walker
+    subject: the ankle lands where the hand projection puts it, and a force on the foot
+    gives, once exported, the walker coordinate's generalized force -F . dp/dq (virtual
+    work with the hand kinematics, gravity off, at rest).
+    """
+    _, os_ = _walker(tmp_path)
+    biped = build_biped(os_.subject)
+    biped.model.gravity.setZero()
+    b, c = os_.thigh_offset, os_.shank_offset
+    q = np.zeros(len(COORDINATES))
+    q[COORDINATES.index("hip_r")] = b  # the femur frame along world x (fwd), z (up)
+    q[COORDINATES.index("knee_r")] = b - c - _walker_truth(q0)[0]
+    qp, vp, ap = biped.pin_states(q, np.zeros_like(q), np.zeros_like(q))
+    pin.forwardKinematics(biped.model, biped.data, qp)
+    hip, ankle = (biped.data.oMi[biped.model.getJointId(n)].translation.copy()
+                  for n in ("hip_r", "ankle_r"))
+    # The knee path's resampling: 1e-8 m (above); 1e-7 m allowed.
+    np.testing.assert_allclose((ankle - hip)[[0, 2]], _planar_ankle(q0), rtol=0, atol=1e-7)
+    force = np.array([120.0, 0.0, -700.0])  # N, world, on the right foot at the ankle
+    wrench = np.concatenate([force, np.cross(ankle, force)])
+    tau = biped.generalized(rnea_with_loads(biped, qp, vp, ap, {"foot_r": wrench}), qp)
+    tau_q = sto_export.model_forces(tau[None, :], q[None, :], os_)[0, COORDINATES.index("knee_r")]
+    h = 1e-5
+    dp = (_planar_ankle(q0 + h) - _planar_ankle(q0 - h)) / (2 * h)
+    # Central differences (h^2 ~ 1e-10) and the spline derivatives of the resampled path and
+    # map: within 1e-7 relative here; 1e-6 allowed.
+    assert tau_q == pytest.approx(-(force[0] * dp[0] + force[2] * dp[1]), rel=1e-6)
 
 
 def _read_storage(path: Path) -> tuple[list[str], np.ndarray]:
