@@ -254,3 +254,25 @@ def test_import_opensim_cli(tmp_path: Path) -> None:
     assert set(cfg.plates) == {"right", "left"}
     assert {p.foot for p in cfg.plates.values()} == {"foot_r", "foot_l"}
     assert cfg.filter.method == "butterworth"
+
+
+def test_export_with_the_model_gives_back_the_ik_coordinates() -> None:
+    """subject01's IK through the import's map and back through the export's
+    (``exo export --model``): OpenSim's own angles (to rounding), the knee moment
+    OpenSim's sign (d(knee)/dq = -1 for the Gait10dof18musc knee).
+    """
+    from exo_io.opensim_import import _table, project_coordinates
+    from exo_io.sto_export import model_coordinates, model_forces
+
+    ik = _table(DATA / "subject01_walk_IK.mot", "IK")
+    os_ = osim_subject(read_osim(DATA / "subject01.osim"), 0.1)
+    q = project_coordinates(ik, os_, os_.hip_in_pelvis)
+    back = np.degrees(model_coordinates(q, os_))
+    for c, name in (("pelvis_tilt", "pelvis_tilt"), ("hip_r", "hip_flexion_r"),
+                    ("knee_r", "knee_angle_r"), ("ankle_l", "ankle_angle_l"),
+                    ("knee_l", "knee_angle_l")):
+        np.testing.assert_allclose(back[:, COORDINATES.index(c)], ik[name], rtol=0,
+                                   atol=1e-10, err_msg=c)
+    tau = np.ones_like(q)
+    np.testing.assert_array_equal(model_forces(tau, q, os_)[:, COORDINATES.index("knee_r")],
+                                  -np.ones(q.shape[0]))
