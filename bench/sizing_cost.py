@@ -8,6 +8,10 @@ A sizing must take well under a stride (1.1 s) for the worker to keep up.
 
     .venv/bin/python bench/sizing_cost.py                  # 180 s of frames, history 120 s
     .venv/bin/python bench/sizing_cost.py --seconds 300 --out sizing.json
+    .venv/bin/python bench/sizing_cost.py --bag BAG --config config/demo.yaml   # offline
+
+With ``--bag``, it processes the bag and times ``exo process``'s sizing output
+(``write_result_sizing``: the streaming stage over every frame, then the hindsight pass).
 """
 
 from __future__ import annotations
@@ -54,7 +58,13 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=180.0, help="s of frames fed")
     ap.add_argument("--history", type=float, default=120.0, help="SizingStep history, s")
     ap.add_argument("--out", type=Path, help="write the figures as JSON")
+    ap.add_argument("--bag", type=Path, help="time exo process's sizing of this bag instead")
+    ap.add_argument("--config", type=Path, default=ROOT / "config" / "demo.yaml",
+                    help="pipeline config for --bag")
     args = ap.parse_args()
+    if args.bag:
+        offline(args.bag, args.config)
+        return
     step = SizingStep(load_actuators(DEFAULT_ACTUATORS), args.history)
     n = int(args.seconds * RATE)
     frames = [frame(k / RATE) for k in range(n)]
@@ -82,6 +92,25 @@ def main() -> None:
             "mean_frame_us": 1e6 * float(cost.mean()),
         }
         args.out.write_text(json.dumps(figures, indent=1))
+
+
+def offline(bag: Path, config: Path) -> None:
+    """Process ``bag``, then time its sizing output (CPU s), messages dropped."""
+    from types import SimpleNamespace
+
+    from exo_io.config import load_config
+    from exo_pipeline.offline import load_trial, process_trial
+    from exo_pipeline.sizing_outputs import write_result_sizing
+
+    cfg = load_config(config)
+    res = process_trial(load_trial(bag, cfg), cfg)
+    count = [0]
+    w = SimpleNamespace(new=lambda _m: SimpleNamespace(),
+                        write=lambda *_a: count.__setitem__(0, count[0] + 1))
+    t0 = time.process_time()
+    write_result_sizing(w, res)
+    took = time.process_time() - t0
+    print(f"{bag}: {len(res.estimates)} frames, {count[0]} sizing messages, {took:.2f} s CPU")
 
 
 if __name__ == "__main__":

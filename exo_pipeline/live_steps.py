@@ -44,10 +44,14 @@ from exo_sizing.streaming import (
     DemandChunk,
     StatsChunk,
     demand_chunk,
+    merge_demand,
+    merge_stats,
     select_chunks,
     stats_chunk,
     whole_stats,
 )
+
+_KEEP = 4  # with an unbounded history, older chunks are merged into the first
 
 _JOINT_IDX = [COORDINATES.index(j) for j in JOINTS]
 
@@ -80,7 +84,9 @@ class SizingStep:
     over the frames kept rather than a motor search over them. ``history``: seconds of
     frames kept (bounded memory live), trimmed one whole chunk at a time, so the statistics
     cover between ``history`` and ``history + chunk`` s; a bag shorter than that is sized
-    exactly as offline. Heel strikes come from the plate detector with the sizing threshold
+    exactly as offline. With an infinite ``history`` (offline) the older chunks are merged
+    into one, so a sizing's cost stays bounded by the percentiles. Heel strikes come from the
+    plate detector with the sizing threshold
     (``on = strike_threshold``, ``off`` half of it), unrefined.
     """
 
@@ -157,6 +163,12 @@ class SizingStep:
         stats = stats_chunk(t, tau, qd)
         self.chunks.append(_Chunk(t, rows, demand, stats))
         self.pending_t, self.pending = [], []
+        if np.isinf(self.history) and len(self.chunks) > _KEEP:  # nothing is ever trimmed
+            a, b = self.chunks.popleft(), self.chunks.popleft()
+            self.chunks.appendleft(_Chunk(
+                np.concatenate([a.t, b.t]), np.concatenate([a.rows, b.rows]),
+                merge_demand(a.demand, b.demand), merge_stats(a.stats, b.stats),
+            ))  # fmt: skip
         trimmed = False
         while len(self.chunks) > 1 and t[-1] - self.chunks[0].t[-1] > self.history:
             self.chunks.popleft()

@@ -94,7 +94,9 @@ def select_chunks(chunks: Sequence[DemandChunk], settings: SizingSettings) -> li
     """Per joint, ``select_motor`` over the samples of consecutive ``chunks``."""
     if not chunks:
         raise SizingError("no samples to select a motor for")
-    energy = sum(c.energy for c in chunks) + sum(c.lead for c in chunks[1:])
+    energy = np.sum([c.energy for c in chunks], axis=0)
+    if len(chunks) > 1:
+        energy = energy + np.sum([c.lead for c in chunks[1:]], axis=0)
     peak = np.max([c.peak for c in chunks], axis=0)
     speed = np.max([c.speed for c in chunks], axis=0)
     env = np.min([c.envelope for c in chunks], axis=0)
@@ -166,6 +168,8 @@ def whole_stats(chunks: Sequence[StatsChunk], t: Arr, tau: Arr, qd: Arr) -> list
     last = np.stack([c.last for c in chunks])
     peak = np.max([c.peak for c in chunks], axis=0)
     low = np.min([c.low for c in chunks], axis=0)
+    # a chunk without finite samples of a joint adds zeros to its sums
+    sums = {k: np.sum([getattr(c, k) for c in chunks], axis=0) for k in ("energy", "pos", "neg")}
     out = []
     for j in range(first.shape[2]):
         k = np.flatnonzero(np.isfinite(first[:, 0, j]))  # chunks with finite samples
@@ -175,10 +179,9 @@ def whole_stats(chunks: Sequence[StatsChunk], t: Arr, tau: Arr, qd: Arr) -> list
         a, b = last[k[:-1], :, j], first[k[1:], :, j]  # the joining intervals
         dt = b[:, 0] - a[:, 0]
         lead_pos, lead_neg = interval_work(a[:, 1] * a[:, 2], b[:, 1] * b[:, 2], dt)
-        ks = [int(i) for i in k]
-        energy = sum(chunks[i].energy[j] for i in ks) + np.sum(0.5 * (a[:, 1]**2 + b[:, 1]**2) * dt)
-        pos_w = float(sum(chunks[i].pos[j] for i in ks) + lead_pos.sum())
-        neg_w = float(sum(chunks[i].neg[j] for i in ks) + lead_neg.sum())
+        energy = sums["energy"][j] + np.sum(0.5 * (a[:, 1]**2 + b[:, 1]**2) * dt)
+        pos_w = float(sums["pos"][j] + lead_pos.sum())
+        neg_w = float(sums["neg"][j] + lead_neg.sum())
         span = float(last[k[-1], 0, j] - first[k[0], 0, j])
         x, v = np.abs(tau[:, j]), np.abs(qd[:, j])
         ok = np.isfinite(t) & np.isfinite(x) & np.isfinite(v)
@@ -203,3 +206,29 @@ def whole_stats(chunks: Sequence[StatsChunk], t: Arr, tau: Arr, qd: Arr) -> list
             duration=span,
         ))  # fmt: skip
     return out
+
+
+def merge_demand(a: DemandChunk, b: DemandChunk) -> DemandChunk:
+    """One chunk's reductions from two consecutive ones (``b`` right after ``a``)."""
+    return DemandChunk(
+        a.t0, b.t1, a.energy + b.lead + b.energy, a.lead, np.maximum(a.peak, b.peak),
+        np.maximum(a.speed, b.speed), np.minimum(a.envelope, b.envelope),
+        np.maximum(a.biggest, b.biggest),
+    )
+
+
+def merge_stats(a: StatsChunk, b: StatsChunk) -> StatsChunk:
+    """One chunk's statistics from two consecutive ones: the interval joining each joint's
+    last finite sample in ``a`` to its first in ``b`` is added to the sums.
+    """
+    both = np.isfinite(a.last[0]) & np.isfinite(b.first[0])
+    x0, x1 = np.where(both, a.last, 0.0), np.where(both, b.first, 0.0)
+    dt = x1[0] - x0[0]
+    lead_pos, lead_neg = interval_work(x0[1] * x0[2], x1[1] * x1[2], dt)
+    first = np.where(np.isfinite(a.first[0]), a.first, b.first)
+    last = np.where(np.isfinite(b.last[0]), b.last, a.last)
+    return StatsChunk(
+        first, last, a.energy + b.energy + 0.5 * (x0[1] ** 2 + x1[1] ** 2) * dt,
+        a.pos + b.pos + lead_pos, a.neg + b.neg + lead_neg, np.maximum(a.peak, b.peak),
+        np.minimum(a.low, b.low),
+    )

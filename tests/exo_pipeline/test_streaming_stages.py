@@ -82,7 +82,8 @@ def test_hindsight_pass_refines_the_streaming_events(trial):
     assert hind.activity == "walking"
 
 
-def test_replay_sizing_is_the_batch_sizing_with_causal_strikes(trial):
+@pytest.mark.parametrize("history", [120.0, np.inf])  # live's default; offline's (merged)
+def test_replay_sizing_is_the_batch_sizing_with_causal_strikes(trial, history):
     settings = load_actuators(sr.DEFAULT_ACTUATORS)
     thr = settings.strike_threshold
     t, tau, qd, qdd = sr.sizing_inputs(trial.res)
@@ -102,8 +103,8 @@ def test_replay_sizing_is_the_batch_sizing_with_causal_strikes(trial):
         expect.append((end, size_actuators(t[:k], tau[:k], qd[:k], qdd[:k], JOINTS, settings,
                                            part)))
     expect.append((None, size_actuators(t, tau, qd, qdd, JOINTS, settings, events)))
-    stream = replay_sizing(trial.res, settings)
-    assert len(stream) == len(expect) == len(ends) + 1 >= 4
+    stream = replay_sizing(trial.res, settings, history)
+    assert len(stream) == len(expect) == len(ends) + 1 >= 6  # more strides than _KEEP chunks
     worst = 0.0
     for (end, res), (end_b, batch) in zip(stream, expect, strict=True):
         assert (end is None) == (end_b is None)
