@@ -687,6 +687,7 @@ def estimate(
     wrench_filter: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
     fore_aft: str = "dynamics",
     cop_offset: Mapping[str, float] | None = None,
+    total_force: np.ndarray | None = None,
 ) -> GroundReactionResult:
     """Ground reaction and joint torques of a whole trial (arrays (T, 9), COORDINATES order).
 
@@ -695,6 +696,9 @@ def estimate(
     ``wrench_filter(t, wrenches)``: applied
     to the total ground wrench (T, 3) before it is split (e.g. a zero-lag low-pass, which
     keeps soft-tissue and differentiation spikes of real kinematics out of the loads).
+    ``total_force`` (T, 2): Fx, Fz of the total ground force from another source (e.g. the
+    accelerometers, :mod:`exo_sensors.imu_ground_force`) in place of the dynamics'; the
+    moment stays the dynamics'. Applied before ``wrench_filter``.
     """
     if not intervals:
         raise GroundReactionError("no contact interval: cannot place the ground reaction")
@@ -704,7 +708,14 @@ def estimate(
         vk = None if var is None else (var[0][k], var[1][k], var[2][k])
         kin, wr[k], wvar[k] = frame_wrench(biped, q[k], qd[k], qdd[k], vk)
         kins.append(kin)
-    filtered = wrench_filter is not None
+    filtered = wrench_filter is not None or total_force is not None
+    if total_force is not None:
+        tf = np.asarray(total_force, float)
+        if tf.shape != (t.size, 2) or not np.all(np.isfinite(tf)):
+            raise GroundReactionError(
+                f"total_force: {tf.shape} finite (Fx, Fz) rows needed, one per frame ({t.size})"
+            )
+        wr[:, :2] = tf
     if wrench_filter is not None:
         wr = wrench_filter(t, wr)
     support = plan_support(t, wr, kins, intervals, wvar, timing_std, rule, cop, fore_aft,

@@ -46,7 +46,9 @@ class GrfSettings:
     ``vertical_std`` (fractions of body weight): the estimated loads' model error, added to
     the published torque std offline, see ``exo_pipeline.wearable_torques.LoadError``;
     ``cop_offset`` ``none`` | ``moment`` and ``cop_offset_bias`` (m): each foot's rolling COP
-    moved by its mean moment-row offset, see ``estimate_torques``).
+    moved by its mean moment-row offset, see ``estimate_torques``); ``total_force``:
+    ``dynamics`` (the whole-body dynamics of the estimated kinematics) or ``accelerometers``
+    (the segments' IMUs, see ``exo_sensors.imu_ground_force``; IMU kinematics only).
     ``implausible``: a plate sample above ``plausibility.PEAK_BW`` body weights is used with
     a warning (``warn``) or rejected (``reject``).
     """
@@ -65,6 +67,7 @@ class GrfSettings:
     vertical_std: float = 0.0
     cop_offset: str = "none"
     cop_offset_bias: float = 0.0
+    total_force: str = "dynamics"
 
     def __post_init__(self) -> None:
         """Validate ``source``, ``split``, ``cop`` and ``lowpass_hz``."""
@@ -76,6 +79,9 @@ class GrfSettings:
             raise ConfigError(f"grf: cop_offset {self.cop_offset!r} (none | moment)")
         if not isinstance(self.cop_offset_bias, int | float) or abs(self.cop_offset_bias) > 0.2:
             raise ConfigError(f"grf: cop_offset_bias {self.cop_offset_bias!r}: m, within 0.2")
+        if self.total_force not in ("dynamics", "accelerometers", "accelerometers_vertical"):
+            raise ConfigError(f"grf: total_force {self.total_force!r} (dynamics | accelerometers"
+                              " | accelerometers_vertical)")
         if self.fore_aft not in ("dynamics", "toward_com"):
             raise ConfigError(f"grf: fore_aft {self.fore_aft!r} (dynamics | toward_com)")
         if not isinstance(self.lowpass_hz, int | float) or not 0.0 <= self.lowpass_hz <= 100.0:

@@ -150,6 +150,10 @@ class Grf(_Section):
         description="move each foot's rolling COP by its mean moment-row offset (offline)"
     )] = None
     cop_offset_bias: Annotated[float, Field(ge=-0.2, le=0.2)] | None = None
+    total_force: Annotated[
+        Literal["dynamics", "accelerometers", "accelerometers_vertical"] | None, Field(
+            description="total ground force from the whole-body dynamics or the segments' "
+                        "accelerometers (IMU kinematics; _vertical: Fz only)")] = None
 
 
 class ImuMount(_Section):

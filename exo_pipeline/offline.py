@@ -319,7 +319,8 @@ def process_trial(
     if not trial.plates or all(not b.t for b in trial.plates.values()):
         notes.append("no force-plate data: torques include no ground reaction")
     has_plates = any(b.t for b in trial.plates.values())
-    tau, wearable = wearable_torques.apply(cfg, biped, ests, tau, notes, has_plates)
+    tau, wearable = wearable_torques.apply(cfg, biped, ests, tau, notes, has_plates,
+                                             trial.sensors)
     tau[gated] = np.nan  # extrapolated angles: no torque, counted in the notes
     return Result(
         shown, tau, trial.stats, dict(step.missing_plate), time.perf_counter() - start, notes,

@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from exo_core.errors import ConfigError
 from exo_core.names import BASE, COORDINATES, FEET, FOOT_OF_LEG, JOINTS
 from exo_dynamics import ground_reaction as gr
 from exo_dynamics.model import Biped
@@ -35,10 +36,12 @@ from exo_io.config import GrfSettings
 from exo_msgs_py import topics
 from exo_pipeline.gait_step import KinematicEventStep, kinematic_events
 from exo_sensors import gait_events as ge
+from exo_sensors.imu_ground_force import total_force as _imu_force
 from exo_sensors.imu_model import GRAVITY
 from exo_sensors.joint_filter import Estimate, zero_lag_lowpass
 
 GRF_SOURCES = ("plates", "estimated")
+TOTAL_FORCES = ("dynamics", "accelerometers", "accelerometers_vertical")
 SPLIT_RULES = ("ren", "ren_vertical", "vpp")
 RULE_NAMES = {
     "ren": "by Ren et al. (2008) STA",
@@ -212,6 +215,7 @@ def estimate_torques(
     load_error: LoadError | None = None,
     cop_offset: str = "none",
     cop_offset_bias: float = 0.0,
+    total_force: np.ndarray | None = None,
 ) -> WearableTorques:
     """Torques and uncertainty for an estimate stream; contact from its own kinematics
     (Zeni events) unless ``events`` are given (``hs_delay``, ``to_lead``: see
@@ -222,6 +226,7 @@ def estimate_torques(
     ``cop_offset``: ``moment`` (with ``cop: rolling``) moves each foot's rolling COP by its
     mean moment-row offset plus ``cop_offset_bias`` (m;
     :func:`exo_dynamics.ground_reaction.foot_cop_offsets`) and splits again.
+    ``total_force`` (T, 2): Fx, Fz in place of the dynamics' (e.g. :func:`imu_total_force`).
     """
     t = np.array([e.t for e in ests])
     q, qd, qdd = (np.array([getattr(e, a) for e in ests]) for a in ("q", "qd", "qdd"))
@@ -239,12 +244,13 @@ def estimate_torques(
 
     res = gr.estimate(
         biped, t, q, qd, qdd, iv, var, rule=rule, cop=cop, wrench_filter=filt,  # type: ignore[arg-type]
-        fore_aft=fore_aft,
+        fore_aft=fore_aft, total_force=total_force,
     )
     if cop_offset == "moment" and cop == "rolling":
         res = gr.estimate(
             biped, t, q, qd, qdd, iv, var, rule=rule, cop=cop, wrench_filter=filt,  # type: ignore[arg-type]
             fore_aft=fore_aft, cop_offset=gr.foot_cop_offsets(res, cop_offset_bias),
+            total_force=total_force,
         )
     std, model = res.tau_std, None
     if load_error is not None and not load_error.off:
@@ -310,6 +316,42 @@ def estimate_torques_causal(
     )
 
 
+def imu_total_force(biped: Biped, imu: Any, ests: list[Estimate]) -> tuple[np.ndarray, str]:
+    """(Fx, Fz (T, 2) of the total ground force from the accelerometers, a note naming the
+    segments measured) for the estimates of an IMU trial (``exo_pipeline.sensor_inputs.
+    ImuTrial``, one estimate per fusion step; :mod:`exo_sensors.imu_ground_force`).
+    """
+    if imu is None:
+        raise ConfigError("grf.total_force: accelerometers needs IMU kinematics "
+                          "(kinematics.source: imu)")
+    if len(imu.steps) != len(ests):
+        raise ConfigError(f"grf.total_force: accelerometers: {len(ests)} estimates for "
+                          f"{len(imu.steps)} IMU steps")
+    q, qd, qdd = (np.array([getattr(e, a) for e in ests]) for a in ("q", "qd", "qdd"))
+    res = _imu_force(biped, imu.mounts, q, qd, qdd, [rs for _, rs in imu.steps])
+    seen = ", ".join(f"{s} {100 * v:.0f} %" for s, v in res.measured.items())
+    note = ("grf.total_force accelerometers: COM accelerations from the IMUs (frames: "
+            f"{seen}); other segments and missing samples from the model kinematics")
+    return res.force[:, [0, 2]], note
+
+
+def total_force_of(grf: Any, biped: Biped, imu: Any, ests: list[Estimate],
+                   notes: list[str] | None = None) -> np.ndarray | None:
+    """The (T, 2) total force ``grf.total_force`` asks for in place of the dynamics' (None
+    for ``dynamics``): ``accelerometers`` both Fx and Fz from the IMUs,
+    ``accelerometers_vertical`` Fz from the IMUs and Fx from the dynamics.
+    """
+    kind = getattr(grf, "total_force", "dynamics")
+    if kind == "dynamics":
+        return None
+    force, note = imu_total_force(biped, imu, ests)
+    if notes is not None:
+        notes.append(note)
+    if kind == "accelerometers_vertical":
+        force[:, 0] = [gr.frame_wrench(biped, e.q, e.qd, e.qdd)[1][0] for e in ests]
+    return force
+
+
 def apply(
     cfg: Any,
     biped: Biped,
@@ -317,12 +359,15 @@ def apply(
     tau: np.ndarray,
     notes: list[str],
     has_plates: bool,
+    imu: Any = None,
 ) -> tuple[np.ndarray, WearableTorques | None]:
     """``process_trial`` hook: (torques to publish, WearableTorques or None) for ``cfg.grf``;
-    ``tau`` are the plate-based torques (kept for comparison when ``has_plates``).
+    ``tau`` are the plate-based torques (kept for comparison when ``has_plates``); ``imu``:
+    the trial's IMU steps (``ImuTrial``), needed by ``grf.total_force: accelerometers``.
     """
     if getattr(cfg.grf, "source", "plates") != "estimated" or not ests:
         return tau, None
+    force = total_force_of(cfg.grf, biped, imu, ests, notes)
     try:
         wt = estimate_torques(
             biped,
@@ -337,6 +382,7 @@ def apply(
             load_error=load_error(cfg.grf),
             cop_offset=getattr(cfg.grf, "cop_offset", "none"),
             cop_offset_bias=getattr(cfg.grf, "cop_offset_bias", 0.0),
+            total_force=force,
         )
     except gr.GroundReactionError as exc:
         notes.append(f"grf.source estimated: {exc}; plate-based torques kept")

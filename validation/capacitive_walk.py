@@ -183,11 +183,13 @@ def evaluate(bag: str | Path, cfg: PipelineConfig, skip: float = 2.0,
     com_x = np.array([center_of_mass(biped, biped.to_pin(qq))[0] for qq in q])
     d = drift(belts, com_x, round(2 * 1.2 * rate))
     ref_tau = plate_torques(biped, ests, belts, d)
+    force = wearable_torques.total_force_of(cfg.grf, biped, trial.sensors, ests)
     wt = wearable_torques.estimate_torques(
         biped, ests, hs_delay=cfg.grf.heel_strike_delay, cop=cfg.grf.cop,
         lowpass_hz=cfg.grf.lowpass_hz, rule=cfg.grf.split, fore_aft=cfg.grf.fore_aft,
         to_lead=cfg.grf.toe_off_lead, load_error=wearable_torques.load_error(cfg.grf),
         cop_offset=cfg.grf.cop_offset, cop_offset_bias=cfg.grf.cop_offset_bias,
+        total_force=force,
     )
     keep = t >= t[0] + skip
     mass = cfg.subject.mass
