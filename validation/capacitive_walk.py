@@ -198,6 +198,10 @@ def evaluate(bag: str | Path, cfg: PipelineConfig, skip: float = 2.0,
     lag = sync_lag(total_vertical(biped, ests)[keep], fz_meas[keep], rate)
     rep = TrialReport(Path(bag).name, 1000 * lag)
     fig = rep.figures
+    for axis, name in ((0, "fore_aft"), (1, "vertical")):  # the total wrench that is split
+        meas_t = np.interp(t - lag, t, sum(belts.force[f][:, 2 * axis] for f in BELTS))
+        fig[f"total_{name}_r"] = _r(wt.wrench[keep, axis], meas_t[keep])
+        fig[f"total_{name}_rmse_bw"] = 100 * _rms(wt.wrench[keep, axis] - meas_t[keep]) / bw
     for foot in BELTS:
         est_f = np.array([ld[foot].force if foot in ld else np.zeros(3) for ld in wt.loads])
         est_c = np.array([ld[foot].cop[0] if foot in ld else np.nan for ld in wt.loads])

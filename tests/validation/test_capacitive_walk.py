@@ -437,3 +437,57 @@ def test_calibration_undoes_a_mounting_change(bags: dict[str, Path], deg: float)
           f"{rms[1]:.2f} deg recalibrated")
     assert rms[1] <= 0.5 < rms[0]
 
+
+
+@pytest.fixture(scope="module")
+def accel_reports(bags: dict[str, Path], reports: dict) -> dict[str, tuple[dict, dict]]:
+    """(``grf.total_force: accelerometers_vertical``, the dynamics' total) figures per
+    subject, the importer's settings otherwise.
+    """
+    out = {}
+    for sub, bag in bags.items():
+        cfg = load_config(str(bag) + ".yaml")
+        acc = replace(cfg, grf=replace(cfg.grf, total_force="accelerometers_vertical"))
+        rep = cw.evaluate(bag, acc)
+        print(cw.table_row(rep))
+        out[sub] = (rep.figures, reports[sub][0].figures)
+    return out
+
+
+def test_accelerometer_total_force_on_real_walks(accel_reports: dict) -> None:
+    """The total vertical force from the accelerometers instead of the doubly differentiated
+    kinematics. Development subject 01 (12 s): the per-foot vertical RMSE, mean of both
+    feet, drops by 0.24 % BW (6.52 -> 6.29); asserted at least 0.1. Held-out 08: it moves by
+    +0.05 % BW (6.38 -> 6.43, no gain), asserted within 0.2 either way. On both, the fore-aft
+    force (Fx stays the dynamics') and the hip/knee torques stay within 0.05 % BW and
+    0.01 N m/kg of the dynamics' (measured: up to 0.04 and 0.01).
+    """
+    def vert(f: dict) -> float:
+        return float(np.mean([f[f"vertical_rmse_bw_{s}"] for s in "rl"]))
+
+    for sub, (acc, dyn) in sorted(accel_reports.items()):
+        print(f"\nsub{sub}: vertical RMSE {vert(dyn):.3f} -> {vert(acc):.3f} % BW; total "
+              f"vertical r {dyn['total_vertical_r']:.3f} -> {acc['total_vertical_r']:.3f}")
+        for s in "rl":
+            assert abs(acc[f"fore_aft_rmse_bw_{s}"] - dyn[f"fore_aft_rmse_bw_{s}"]) < 0.05
+        for j in cw.HIP_KNEE:
+            assert abs(acc[f"tau_rmse_nmkg_{j}"] - dyn[f"tau_rmse_nmkg_{j}"]) < 0.01
+    acc, dyn = accel_reports["01"]
+    assert vert(acc) < vert(dyn) - 0.1
+    acc, dyn = accel_reports["08"]
+    assert abs(vert(acc) - vert(dyn)) < 0.2
+
+
+def test_process_with_the_accelerometer_total_force(bags: dict[str, Path]) -> None:
+    """``exo process``'s path (``process_trial``) with ``grf.total_force:
+    accelerometers_vertical``: every frame of every sensor feeds its segment, and says so.
+    """
+    cfg = load_config(str(bags["01"]) + ".yaml")
+    cfg = replace(cfg, grf=replace(cfg.grf, source="estimated",
+                                   total_force="accelerometers_vertical"))
+    res = process_trial(load_trial(bags["01"], cfg), cfg)
+    (note,) = [n for n in res.notes if n.startswith("grf.total_force")]
+    assert "pelvis 100 %" in note and "foot_l 100 %" in note
+    assert np.isfinite(res.tau[200:]).all()
+    fz = np.array([sum(ld.force[2] for ld in f.values()) for f in res.wearable.loads])
+    assert abs(np.mean(fz) / (66.7 * 9.81) - 1.0) < 0.05  # over whole strides: body weight
