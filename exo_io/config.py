@@ -47,8 +47,9 @@ class GrfSettings:
     the published torque std offline, see ``exo_pipeline.wearable_torques.LoadError``;
     ``cop_offset`` ``none`` | ``moment`` and ``cop_offset_bias`` (m): each foot's rolling COP
     moved by its mean moment-row offset, see ``estimate_torques``); ``total_force``:
-    ``dynamics`` (the whole-body dynamics of the estimated kinematics) or ``accelerometers``
-    (the segments' IMUs, see ``exo_sensors.imu_ground_force``; IMU kinematics only).
+    ``dynamics`` (the whole-body dynamics of the estimated kinematics) or
+    ``accelerometers_vertical`` (the vertical force from the segments' IMUs, see
+    ``exo_sensors.imu_ground_force``; IMU kinematics, offline only).
     ``implausible``: a plate sample above ``plausibility.PEAK_BW`` body weights is used with
     a warning (``warn``) or rejected (``reject``).
     """
@@ -79,9 +80,10 @@ class GrfSettings:
             raise ConfigError(f"grf: cop_offset {self.cop_offset!r} (none | moment)")
         if not isinstance(self.cop_offset_bias, int | float) or abs(self.cop_offset_bias) > 0.2:
             raise ConfigError(f"grf: cop_offset_bias {self.cop_offset_bias!r}: m, within 0.2")
-        if self.total_force not in ("dynamics", "accelerometers", "accelerometers_vertical"):
-            raise ConfigError(f"grf: total_force {self.total_force!r} (dynamics | accelerometers"
-                              " | accelerometers_vertical)")
+        if self.total_force not in ("dynamics", "accelerometers_vertical"):
+            raise ConfigError(
+                f"grf: total_force {self.total_force!r} (dynamics | accelerometers_vertical)"
+            )
         if self.fore_aft not in ("dynamics", "toward_com"):
             raise ConfigError(f"grf: fore_aft {self.fore_aft!r} (dynamics | toward_com)")
         if not isinstance(self.lowpass_hz, int | float) or not 0.0 <= self.lowpass_hz <= 100.0:

@@ -151,9 +151,9 @@ class Grf(_Section):
     )] = None
     cop_offset_bias: Annotated[float, Field(ge=-0.2, le=0.2)] | None = None
     total_force: Annotated[
-        Literal["dynamics", "accelerometers", "accelerometers_vertical"] | None, Field(
-            description="total ground force from the whole-body dynamics or the segments' "
-                        "accelerometers (IMU kinematics; _vertical: Fz only)")] = None
+        Literal["dynamics", "accelerometers_vertical"] | None, Field(
+            description="total vertical ground force from the whole-body dynamics or the "
+                        "segments' accelerometers (IMU kinematics, offline)")] = None
 
 
 class ImuMount(_Section):

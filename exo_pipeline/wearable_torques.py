@@ -41,7 +41,7 @@ from exo_sensors.imu_model import GRAVITY
 from exo_sensors.joint_filter import Estimate, zero_lag_lowpass
 
 GRF_SOURCES = ("plates", "estimated")
-TOTAL_FORCES = ("dynamics", "accelerometers", "accelerometers_vertical")
+TOTAL_FORCES = ("dynamics", "accelerometers_vertical")
 SPLIT_RULES = ("ren", "ren_vertical", "vpp")
 RULE_NAMES = {
     "ren": "by Ren et al. (2008) STA",
@@ -322,15 +322,15 @@ def imu_total_force(biped: Biped, imu: Any, ests: list[Estimate]) -> tuple[np.nd
     ImuTrial``, one estimate per fusion step; :mod:`exo_sensors.imu_ground_force`).
     """
     if imu is None:
-        raise ConfigError("grf.total_force: accelerometers needs IMU kinematics "
+        raise ConfigError("grf.total_force: accelerometers_vertical needs IMU kinematics "
                           "(kinematics.source: imu)")
     if len(imu.steps) != len(ests):
-        raise ConfigError(f"grf.total_force: accelerometers: {len(ests)} estimates for "
-                          f"{len(imu.steps)} IMU steps")
+        raise ConfigError(f"grf.total_force: accelerometers_vertical: {len(ests)} estimates "
+                          f"for {len(imu.steps)} IMU steps")
     q, qd, qdd = (np.array([getattr(e, a) for e in ests]) for a in ("q", "qd", "qdd"))
     res = _imu_force(biped, imu.mounts, q, qd, qdd, [rs for _, rs in imu.steps])
     seen = ", ".join(f"{s} {100 * v:.0f} %" for s, v in res.measured.items())
-    note = ("grf.total_force accelerometers: COM accelerations from the IMUs (frames: "
+    note = ("grf.total_force accelerometers_vertical: COM accelerations from the IMUs (frames: "
             f"{seen}); other segments and missing samples from the model kinematics")
     return res.force[:, [0, 2]], note
 
@@ -338,17 +338,16 @@ def imu_total_force(biped: Biped, imu: Any, ests: list[Estimate]) -> tuple[np.nd
 def total_force_of(grf: Any, biped: Biped, imu: Any, ests: list[Estimate],
                    notes: list[str] | None = None) -> np.ndarray | None:
     """The (T, 2) total force ``grf.total_force`` asks for in place of the dynamics' (None
-    for ``dynamics``): ``accelerometers`` both Fx and Fz from the IMUs,
-    ``accelerometers_vertical`` Fz from the IMUs and Fx from the dynamics.
+    for ``dynamics``): ``accelerometers_vertical``, Fz from the IMUs
+    (:func:`imu_total_force`) and Fx from the dynamics. The accelerometers' Fx was tried
+    too and made the fore-aft force and the torques worse on the real development walks.
     """
-    kind = getattr(grf, "total_force", "dynamics")
-    if kind == "dynamics":
+    if getattr(grf, "total_force", "dynamics") == "dynamics":
         return None
     force, note = imu_total_force(biped, imu, ests)
     if notes is not None:
         notes.append(note)
-    if kind == "accelerometers_vertical":
-        force[:, 0] = [gr.frame_wrench(biped, e.q, e.qd, e.qdd)[1][0] for e in ests]
+    force[:, 0] = [gr.frame_wrench(biped, e.q, e.qd, e.qdd)[1][0] for e in ests]
     return force
 
 
@@ -363,7 +362,7 @@ def apply(
 ) -> tuple[np.ndarray, WearableTorques | None]:
     """``process_trial`` hook: (torques to publish, WearableTorques or None) for ``cfg.grf``;
     ``tau`` are the plate-based torques (kept for comparison when ``has_plates``); ``imu``:
-    the trial's IMU steps (``ImuTrial``), needed by ``grf.total_force: accelerometers``.
+    the trial's IMU steps (``ImuTrial``), needed by ``grf.total_force: accelerometers_vertical``.
     """
     if getattr(cfg.grf, "source", "plates") != "estimated" or not ests:
         return tau, None

@@ -100,13 +100,15 @@ def test_inconsistent_lengths_are_an_error() -> None:
 
 def test_config_and_pipeline_errors() -> None:
     """An unknown source is a ConfigError; the accelerometers need IMU kinematics."""
-    with pytest.raises(ConfigError, match="total_force"):
-        GrfSettings(total_force="plates")
+    for bad in ("plates", "accelerometers"):
+        with pytest.raises(ConfigError, match="total_force"):
+            GrfSettings(total_force=bad)
     b: Biped = walk()[0]
     nine = np.zeros(9)
     ests = [Estimate(0.0, nine, nine, nine, nine, nine, nine)]
-    with pytest.raises(ConfigError, match="kinematics.source: imu"):
-        wearable_torques.total_force_of(GrfSettings(total_force="accelerometers"), b, None, ests)
+    with pytest.raises(ConfigError, match=r"kinematics\.source: imu"):
+        wearable_torques.total_force_of(GrfSettings(total_force="accelerometers_vertical"), b,
+                                        None, ests)
     assert wearable_torques.total_force_of(GrfSettings(), b, None, ests) is None
 
 
@@ -114,7 +116,7 @@ def test_split_uses_the_given_total_force() -> None:
     """``ground_reaction.estimate`` with ``total_force``: the wrench's force rows are the
     given ones (the moment stays the dynamics'), and the feet's loads add up to them.
     """
-    b, mounts, readings, q, qd, qdd, truth = walk()
+    b, _, _, q, qd, qdd, truth = walk()
     t = np.arange(len(q)) / 100.0
     iv = [gr.ContactInterval("foot_r", -np.inf, np.inf)]
     given = truth[:, [0, 2]] * 1.1

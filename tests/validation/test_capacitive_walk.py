@@ -487,7 +487,8 @@ def test_process_with_the_accelerometer_total_force(bags: dict[str, Path]) -> No
                                    total_force="accelerometers_vertical"))
     res = process_trial(load_trial(bags["01"], cfg), cfg)
     (note,) = [n for n in res.notes if n.startswith("grf.total_force")]
-    assert "pelvis 100 %" in note and "foot_l 100 %" in note
+    assert "pelvis 100 %" in note
+    assert "foot_l 100 %" in note
     assert np.isfinite(res.tau[200:]).all()
     fz = np.array([sum(ld.force[2] for ld in f.values()) for f in res.wearable.loads])
     assert abs(np.mean(fz) / (66.7 * 9.81) - 1.0) < 0.05  # over whole strides: body weight
