@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import time
+import sys
 from pathlib import Path
 
 import pytest
@@ -63,6 +63,14 @@ def test_numbers_written_as_strings_are_numbers_everywhere() -> None:
     assert out.filter.jerk_psd == pytest.approx(1000.0)
 
 
+MAX_CALLS = 1_000_000
+"""Python calls allowed to refuse an alias bomb: below 9**7, see test_alias_bomb_is_refused_fast."""
+
+
+class _TooManyCalls(Exception):
+    """The parse made more than MAX_CALLS Python calls: it walks the aliased tree."""
+
+
 def _bomb(path: Path, levels: int) -> Path:
     """Nested aliases, 9 per level: 9**levels strings in a few hundred bytes."""
     lines = ["a0: &a0 [x, x, x, x, x, x, x, x, x]"]
@@ -79,10 +87,26 @@ def test_alias_bomb_is_refused_fast(tmp_path: Path, levels: int) -> None:
     levels, 117 aliases), or at the schema (11 levels, 99 aliases, 9**11 strings).
     """
     path = _bomb(tmp_path / "bomb.yaml", levels)
-    start = time.perf_counter()
-    with pytest.raises(ConfigError) as err:
-        load_config(path)
-    assert time.perf_counter() - start < 5.0  # generous; nothing is expanded
+    # "Quickly" counted in Python calls, not seconds: an expansion or a walk of the aliased
+    # tree visits at least 9**levels >= 3e10 leaves, one call each; so does a walk of only
+    # its innermost 7 levels (9**7 = 4.8e6). MAX_CALLS is below that, so a walk fails here
+    # (at once, not after hours), whatever the machine's speed.
+    calls = 0
+
+    def count(_frame: object, event: str, _arg: object) -> None:
+        nonlocal calls
+        if event == "call":
+            calls += 1
+            if calls > MAX_CALLS:
+                raise _TooManyCalls(calls)
+
+    sys.setprofile(count)
+    try:
+        with pytest.raises(ConfigError) as err:
+            load_config(path)
+    finally:
+        sys.setprofile(None)
+    print(f"\n{levels} levels: {calls} Python calls (cap {MAX_CALLS})")
     lines = str(err.value).splitlines()
     assert len(lines) <= 20
     assert all(len(line) < 300 for line in lines)

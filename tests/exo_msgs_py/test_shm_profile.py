@@ -19,12 +19,14 @@ from exo_msgs_py import dds
 
 NS = {"f": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
 N = 2000
+PAYLOAD = 5000  # bytes of each message's string
 
 PEER = textwrap.dedent(
     """
     import sys, time
     import rclpy
     from rclpy.context import Context
+    from rclpy.duration import Duration
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from std_msgs.msg import String
@@ -35,11 +37,12 @@ PEER = textwrap.dedent(
     ctx = Context(); rclpy.init(context=ctx)
     node = rclpy.create_node("exo_shm_" + role, context=ctx)
     ex = SingleThreadedExecutor(context=ctx); ex.add_node(node)
-    qos = QoSProfile(depth=n, reliability=ReliabilityPolicy.BEST_EFFORT)
+    # reliable, a queue for the whole burst: an exact count needs no pacing and no settling
+    qos = QoSProfile(depth=n, reliability=ReliabilityPolicy.RELIABLE)
     if role == "sub":
         got = []
         node.create_subscription(String, "/test/shm", got.append, qos)
-        end = time.monotonic() + 30
+        end = time.monotonic() + 60  # a generous timeout; the loop ends on the count
         while len(got) < n and time.monotonic() < end:
             ex.spin_once(timeout_sec=0.1)
         import os
@@ -59,34 +62,76 @@ PEER = textwrap.dedent(
         print("received", len(got), ",".join(sorted(fixed)), flush=True)
     else:
         pub = node.create_publisher(String, "/test/shm", qos)
-        end = time.monotonic() + 30
+        end = time.monotonic() + 60
         while not pub.get_subscription_count() and time.monotonic() < end:
             ex.spin_once(timeout_sec=0.05)
-        time.sleep(1.0)  # let discovery settle before the counted burst
         print("start", flush=True)
         sys.stdin.readline()
-        msg = String(data="x" * 200)
+        msg = String(data="x" * int(sys.argv[4]))
         for _ in range(n):
             pub.publish(msg)
-            time.sleep(0.0002)
-        time.sleep(0.2)
-        print("done", flush=True)
+        acked = pub.wait_for_all_acked(Duration(seconds=60))  # every sample delivered
+        print("done" if acked else "not acked", flush=True)
         sys.stdin.readline()
     rclpy.shutdown(context=ctx)
     """
 )
 
+DRIVER = textwrap.dedent(
+    """
+    # Runs in a network namespace of its own (unshare -rn): its loopback interface then
+    # carries this exchange's traffic alone, not the machine's.
+    import subprocess, sys
+    from pathlib import Path
+    peer, profile, n, size = sys.argv[1:5]
+    subprocess.run(["ip", "link", "set", "lo", "up"], check=True)
 
-def _udp_in_datagrams() -> int:
-    lines = [ln.split() for ln in Path("/proc/net/snmp").read_text().splitlines()]
-    head, values = (ln for ln in lines if ln and ln[0] == "Udp:")
-    return int(values[head.index("InDatagrams")])
+    def lo_bytes():  # bytes received on the namespace's loopback, /proc/net/dev
+        for line in Path("/proc/net/dev").read_text().splitlines()[2:]:
+            name, fields = line.split(":", 1)
+            if name.strip() == "lo":
+                return int(fields.split()[0])
+        raise AssertionError("no lo in /proc/net/dev")
+
+    cmd = [sys.executable, "-c", peer]
+    sub = subprocess.Popen([*cmd, "sub", profile, n, size], stdout=subprocess.PIPE, text=True)
+    pub = subprocess.Popen([*cmd, "pub", profile, n, size], stdin=subprocess.PIPE,
+                           stdout=subprocess.PIPE, text=True)
+    try:
+        assert pub.stdout.readline().strip() == "start"
+        before = lo_bytes()
+        pub.stdin.write("\\n")
+        pub.stdin.flush()
+        assert pub.stdout.readline().strip() == "done"
+        during = lo_bytes() - before
+        pub.stdin.write("\\n")
+        pub.stdin.flush()
+        line = sub.stdout.readline().split()
+        assert pub.wait(60) == 0
+        assert sub.wait(60) == 0
+    finally:
+        for p in (pub, sub):
+            if p.poll() is None:
+                p.kill()
+    print(line[1], during, line[2], flush=True)
+    """
+)
+
+
+def _own_network_namespace() -> bool:
+    """Whether this host lets an unprivileged process have a network namespace."""
+    try:
+        done = subprocess.run(["unshare", "-rn", "ip", "link", "set", "lo", "up"],
+                              capture_output=True, timeout=30, check=False)
+    except (OSError, subprocess.TimeoutExpired):
+        return False
+    return done.returncode == 0
 
 
 def _exchange(profile: Path) -> tuple[int, int, str]:
-    """(messages received, UDP datagrams the machine received during the burst, the
-    receiver's addresses on RTPS ports, hex) for ``N`` messages from one process to
-    another, both on ``profile``.
+    """(messages received, bytes through the loopback of the exchange's own network
+    namespace during the burst, the receiver's addresses on RTPS ports, hex) for ``N`` messages from
+    one process to another, both on ``profile``.
     """
     root = str(Path(__file__).resolve().parents[2])
     env = {
@@ -94,34 +139,14 @@ def _exchange(profile: Path) -> tuple[int, int, str]:
         "PYTHONPATH": root,
         "ROS_DOMAIN_ID": str(random.SystemRandom().randint(0, 100)),  # ports below 32768
     }
-    cmd = [sys.executable, "-c", PEER]
-    sub = subprocess.Popen(
-        [*cmd, "sub", str(profile), str(N)], env=env, stdout=subprocess.PIPE, text=True
+    done = subprocess.run(
+        ["unshare", "-rn", sys.executable, "-c", DRIVER, PEER, str(profile), str(N),
+         str(PAYLOAD)],
+        env=env, capture_output=True, text=True, timeout=300, check=False,
     )
-    pub = subprocess.Popen(
-        [*cmd, "pub", str(profile), str(N)],
-        env=env,
-        stdin=subprocess.PIPE,
-        stdout=subprocess.PIPE,
-        text=True,
-    )
-    try:
-        assert pub.stdout.readline().strip() == "start"
-        before = _udp_in_datagrams()
-        pub.stdin.write("\n")
-        pub.stdin.flush()
-        assert pub.stdout.readline().strip() == "done"
-        during = _udp_in_datagrams() - before
-        pub.stdin.write("\n")
-        pub.stdin.flush()
-        line = sub.stdout.readline().split()
-        assert pub.wait(20) == 0
-        assert sub.wait(20) == 0
-    finally:
-        for p in (pub, sub):
-            if p.poll() is None:
-                p.kill()
-    return int(line[1]), during, line[2]
+    assert done.returncode == 0, done.stderr[-3000:]
+    received, during, listening = done.stdout.split()
+    return int(received), int(during), listening
 
 
 def test_shm_profile_is_host_only():
@@ -146,13 +171,24 @@ def test_shm_profile_is_host_only():
 @pytest.mark.slow
 @pytest.mark.skipif(not Path("/proc/net/snmp").exists(), reason="needs Linux /proc")
 def test_shm_carries_the_data_and_udp_profile_does_not():
-    received, udp, listening = _exchange(dds.SHM_PROFILE)
+    """Counted in a network namespace of the exchange's own, so the machine's other traffic
+    does not count. Over UDP (the control) every message's PAYLOAD bytes cross the loopback,
+    so at least N x PAYLOAD bytes; with shared memory none do, and what is left (discovery,
+    a fixed few hundred kB at most however large the messages, the reliable writer's
+    heartbeats and the reader's acknowledgements) must stay under a tenth of that.
+    """
+    if not _own_network_namespace():
+        pytest.skip("needs unshare -rn (a user and network namespace)")
+    payload = N * PAYLOAD
+    received, lo, listening = _exchange(dds.SHM_PROFILE)
+    print(f"\nshm: {lo} bytes on the loopback for {payload} bytes of payload", end="")
     assert received == N
-    assert udp < N // 10, f"{udp} UDP datagrams for {N} messages: not shared memory"
+    assert lo < payload // 10, f"{lo} bytes on the loopback for {N} messages: not shared memory"
     assert listening == "0100007F"  # every RTPS port is bound to 127.0.0.1 only
-    received, udp, _ = _exchange(dds.loopback_profile_path())  # control: the probe can fail
+    received, lo, _ = _exchange(dds.loopback_profile_path())  # control: the probe can fail
+    print(f"; udp: {lo} bytes")
     assert received == N
-    assert udp >= N
+    assert lo >= payload
 
 
 @pytest.mark.slow

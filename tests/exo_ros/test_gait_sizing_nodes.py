@@ -206,22 +206,27 @@ def test_frames_wait_while_the_suite_is_behind_its_inputs(ex, demo_config, rclpy
     idn.frame_listeners.append(lambda est, out, stamp: got.append(est.t))
     k = 0
 
+    # Lags of +-0.5 s, not 5 ms and 0: "behind" is 1 ms < lag < 1 s (hold_frames_after
+    # 0.001), so the node's own processing time (added to the lag) decides nothing unless it
+    # exceeds 0.5 s, however loaded the machine.
+    behind, ahead = 0.5, -0.5
+
     def feed(lag_s):
         nonlocal k
         idn.on_estimate_direct(_est(0.001 * k), _ns_stamp(time.time_ns() - round(lag_s * 1e9)))
         k += 1
 
-    for _ in range(8):  # 5 ms behind: held, the oldest handed on beyond 5
-        feed(0.005)
+    for _ in range(8):  # behind: held, the oldest handed on beyond 5
+        feed(behind)
     assert idn.published == 8
     assert got == [0.0, 0.001, 0.002]
     assert len(idn._held) == 5
     assert idn.frames_held == 8
-    feed(0.0)  # caught up: the oldest held frame goes along with this one (queued behind)
+    feed(ahead)  # caught up: the oldest held frame goes along with this one (queued behind)
     assert got == [0.001 * i for i in range(5)]
     health = dict(idn.health()[2])
     assert health["frames held for gait and sizing"] == "4"
-    end = time.monotonic() + 10 * HAND_IDLE
+    end = time.monotonic() + max(30.0, 10 * HAND_IDLE)  # a generous timeout, not a threshold
     while len(got) < 9 and time.monotonic() < end:  # no frames: all handed on by the timer
         idn.executor.spin_once(timeout_sec=0.01)
     assert got == [0.001 * i for i in range(9)]
@@ -230,7 +235,7 @@ def test_frames_wait_while_the_suite_is_behind_its_inputs(ex, demo_config, rclpy
     assert len(got) == 12
     assert not idn._held
     for _ in range(2):
-        feed(0.005)
+        feed(behind)
     assert len(got) == 12
     idn.destroy_node()  # hands on what is held
     assert got == [0.001 * i for i in range(14)]

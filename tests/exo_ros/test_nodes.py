@@ -184,6 +184,7 @@ def _estimate(t, names=COORDINATES):
 def test_inverse_dynamics_waits_for_plates_and_counts_bad_input(
     rig, demo_config, live, tmp_path
 ):
+    started_ns = time.time_ns()
     log = tmp_path / "latency.bin"
     # plate_timeout 0.5 s: the waiting checks below do not depend on the machine keeping up
     # within the default 50 ms; the release by silence at the end takes that long
@@ -236,7 +237,8 @@ def test_inverse_dynamics_waits_for_plates_and_counts_bad_input(
     node._latency_log.flush()  # one (publish time, input stamp) pair per torque, ns
     rec = np.fromfile(log, dtype="<i8").reshape(-1, 2)
     assert rec[:, 1].tolist() == [1_000_000_000, 1_200_000_000]
-    assert rec[1, 0] >= rec[0, 0] > time.time_ns() - 60_000_000_000
+    # publish times are host wall-clock ns taken during this test, in order (no threshold)
+    assert started_ns <= rec[0, 0] <= rec[1, 0] <= time.time_ns()
 
 
 def test_diagnostics_published(rig, demo_config, live):
@@ -320,13 +322,14 @@ def test_samples_overwritten_while_behind_are_counted(rig, demo_config, live, ex
             pub.publish(_js(1.0 + 0.01 * k, COORDINATES, good))
         assert live.spin_until(rig.executor, lambda: len(witness) == 13, timeout=30.0)
         assert live.spin_until(executor, lambda: st.received[topic] == 6)
-        live.spin_for(executor, 0.2)
-        assert st.received[topic] == 6
         assert st.rejected[topic] == {GAP: 7}
-        assert st.used[topic] == 6
+        # No negative check after a short wait: a last sample, taken once everything before
+        # it has been, shows that exactly 6 of the burst got through (no late extra)
         pub.publish(_js(1.2, COORDINATES, good))  # back in step: no gap
-        assert live.spin_until(executor, lambda: st.received[topic] == 7)
-        assert sum(st.rejected[topic].values()) == 7
+        assert live.spin_until(executor, lambda: st.used[topic] >= 7, timeout=30.0)
+        assert st.received[topic] == 7
+        assert st.used[topic] == 7
+        assert st.rejected[topic] == {GAP: 7}
     finally:
         executor.remove_node(node)
         node.destroy_node()
@@ -375,13 +378,18 @@ def test_monitored_imus_are_taken_in_batches_and_gaps_counted(rig, demo_config, 
     )
     rig.executor.add_node(timed)
     assert live.spin_until(rig.executor, lambda: pub.get_subscription_count() == 3)
-    time.sleep(0.5)
+    # discovery done on both sides (the reader matched the writer too), no fixed wait
+    (timed_polled,) = timed.polled
+    assert live.spin_until(rig.executor,
+                           lambda: timed_polled._handle.get_publisher_count() == 1, 30.0)
     for _ in range(3):
         pub.publish(Imu())
-    assert live.spin_until(rig.executor, lambda: timed.stats.received[topic] == 3)
+    assert live.spin_until(rig.executor, lambda: timed.stats.received[topic] == 3,
+                           timeout=30.0)
+    rig.executor.remove_node(timed)  # its timer stops: only shutdown can take the next one
+    want = len(witness) + 1
     pub.publish(Imu())
-    time.sleep(0.3)
-    rig.executor.remove_node(timed)
+    assert live.spin_until(rig.executor, lambda: len(witness) == want, timeout=30.0)
     timed.destroy_node()
     assert timed.stats.received[topic] == 4
     assert not timed.stats.rejected[topic]

@@ -57,6 +57,7 @@ def test_play_timing_and_loop(live):
 @pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
 def test_record_what_play_publishes(rclpy_context, live, tmp_path, storage):
     from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import ReliabilityPolicy
 
     executor = SingleThreadedExecutor(context=rclpy_context)
     src = rclpy.create_node("exo_test_play", context=rclpy_context)
@@ -72,10 +73,16 @@ def test_record_what_play_publishes(rclpy_context, live, tmp_path, storage):
     try:
         assert live.spin_until(executor, lambda: len(rec.counts) == 2)
         assert live.wait_matched(executor, set(pubs))
+        # Reliable both ways (the recorder matches the player's reliable publishers) with
+        # queues of 1000 on both sides for these 300 messages: nothing can be dropped or
+        # overwritten, so no pacing; the wait below is for an exact count.
+        reliable = ReliabilityPolicy.RELIABLE
+        assert all(p.qos_profile.reliability == reliable for p in pubs)
+        assert all(s.qos_profile.reliability == reliable for s in dst.subscriptions)
+        assert min(player.depth, 1000) >= len(messages)
         for m in messages:
             player.publish(m)
-            live.spin_for(executor, 0.0005)
-        assert live.spin_until(executor, lambda: sum(rec.counts.values()) == len(messages))
+        assert live.spin_until(executor, lambda: sum(rec.counts.values()) == len(messages), 30.0)
     finally:
         rec.close()
         executor.shutdown()

@@ -42,7 +42,10 @@ def _by_name(msg, field):
     return np.array([getattr(msg, field)[names.index(c)] for c in COORDINATES])
 
 
-def _replay(live, ctx, raw, bag, input_topics, cut=CUT, drop=lambda m: False):
+def _replay(live, ctx, raw, bag, input_topics, want, cut=CUT, drop=lambda m: False):
+    """Replay in lock step; return once ``want`` = (estimates, torques) arrived (reliable
+    outputs, so an event-driven wait, no fixed wait after it).
+    """
     cfg = parse_config(raw)
     suite = Suite(raw, ctx, "events", only=("joint_state", "inverse_dynamics"))
     joint, dyn = suite.nodes
@@ -67,8 +70,9 @@ def _replay(live, ctx, raw, bag, input_topics, cut=CUT, drop=lambda m: False):
         pubs = {player.publisher(m.topic, m.msgtype) for m in messages}
         assert live.wait_matched(suite.executor, [*pubs, joint.pub_estimate, dyn.pub])
         live.lockstep(suite.executor, player, messages, consumers)
-        live.spin_until(suite.executor, lambda: len(tor) >= len(est) > 0, 10.0)
-        live.spin_for(suite.executor, 0.2)
+        assert live.spin_until(
+            suite.executor, lambda: len(est) >= want[0] and len(tor) >= want[1], 30.0
+        ), (len(est), len(tor), want)
     finally:
         suite.close()
         driver.destroy_node()
@@ -95,9 +99,10 @@ def test_imu_live_equals_offline(rclpy_context, live):
     bag = live.BAG.parent / "imu_walk_5kmh"
     raw = params.read_yaml(live.CONFIG.parent / "imu_walk.yaml")
     imu_topics = [topics.imu(s) for s in raw["sensors"]["imu"]]
-    cfg, joint, _dyn, est, tor = _replay(live, rclpy_context, raw, bag, imu_topics)
+    cfg = parse_config(raw)
     offline = process_trial(load_trial(bag, cfg), cfg)
     n = sum(e.t <= CUT for e in offline.estimates)
+    cfg, joint, _dyn, est, tor = _replay(live, rclpy_context, raw, bag, imu_topics, (n, n))
     assert type(joint.estimator).__name__ == "ChainEKF"
     for t in imu_topics:
         assert joint.stats.n_rejected(t) == 0
@@ -137,16 +142,17 @@ def test_imu_loss_is_counted_and_the_estimate_recovers(rclpy_context, live, tmp_
         for m in read_bag(bag):
             if not (m.topic == lost and m.log_ns in dropped):
                 w.write(m.topic, m.msgtype, m.stamp, m.msg, log_t=m.log_ns * 1e-9)
+    cfg = parse_config(raw)
+    offline = process_trial(load_trial(lossy, cfg), cfg)
+    n = sum(e.t <= cut for e in offline.estimates)
     cfg, joint, _dyn, est, tor = _replay(
-        live, rclpy_context, raw, bag, imu_topics, cut,
+        live, rclpy_context, raw, bag, imu_topics, (n, n), cut,
         lambda m: m.topic == lost and m.log_ns in dropped)  # fmt: skip
     key = f"{lost}: fusion steps without this sensor"
     assert joint.stats.notes[key] == len(dropped)
     assert all(joint.stats.notes[f"{t}: fusion steps without this sensor"] == 0
                for t in imu_topics if t != lost)  # fmt: skip
-    offline = process_trial(load_trial(lossy, cfg), cfg)
     assert offline.stats.notes[key] == len(dropped)
-    n = sum(e.t <= cut for e in offline.estimates)
     worst = _compare(est, tor, offline.estimates[:n], offline.tau)
     # the bounds of test_imu_live_equals_offline (in-node round-off), over a longer replay
     bound = {"position": 1e-10, "velocity": 1e-10, "acceleration": 1e-8,
@@ -170,7 +176,7 @@ def test_markers_live_equals_offline_causal(rclpy_context, live):
     bag = live.BAG.parent / "lab_walk_5kmh"
     raw = copy.deepcopy(params.read_yaml(live.CONFIG.parent / "lab_walk.yaml"))
     raw["kinematics"]["filter"] = "kalman"
-    cfg, _joint, _dyn, est, _tor = _replay(live, rclpy_context, raw, bag, [topics.MOCAP_MARKERS])
+    cfg = parse_config(raw)
     # Offline causal variant: the same collector, no gap filling, the Kalman bank.
     si = SensorInputs.create(cfg, InputStats())
     for m in read_bag(bag, [topics.MOCAP_MARKERS]):
@@ -180,6 +186,8 @@ def test_markers_live_equals_offline_causal(rclpy_context, live):
     z, _ = reconstruct_trial(si.mmap, t, si.mmap.names, np.array(mc.frames), fill=False)
     bank = new_estimator(cfg.filter)
     causal = [bank.step(float(t[k]), z[k]) for k in range(t.size) if t[k] <= CUT]
+    cfg, _joint, _dyn, est, _tor = _replay(
+        live, rclpy_context, raw, bag, [topics.MOCAP_MARKERS], (len(causal), 0))
     worst = _compare(est, None, causal, None)
     print("markers: max |live - offline causal|:", worst)
     assert all(v <= TOL for v in worst.values()), worst
