@@ -46,6 +46,8 @@ class TrialSpec:
 def load_manifest(source: str, config: str | None = None) -> list[TrialSpec]:
     """The trials of a YAML/CSV manifest, or of a folder/glob of bags with ``config``."""
     path = Path(source)
+    if path.suffix.lower() in (".yaml", ".yml", ".csv") and not path.exists():
+        raise ManifestError(f"manifest {source} does not exist")
     if path.suffix.lower() in (".yaml", ".yml") and path.is_file():
         specs = _from_yaml(path, config)
     elif path.suffix.lower() == ".csv" and path.is_file():

@@ -280,6 +280,8 @@ def open_writer(path: str | Path, storage: str = "mcap") -> Iterator[BagWriter]:
         writer.open()
     except WriterError as exc:
         raise BagError(f"cannot create bag {path}: {exc}") from exc
+    except OSError as exc:  # e.g. a parent that is a file, or no permission
+        raise BagError(f"cannot create bag {path}: {exc.strerror or exc}") from None
     try:
         yield BagWriter(writer)
     finally:

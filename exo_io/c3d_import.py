@@ -188,7 +188,7 @@ def read_c3d(path: str | Path, lab_axes: str = "x,y,z") -> C3dTrial:
             raise InputError(f"{path}: larger than {MAX_BYTES} bytes")
         c = ezc3d.c3d(str(path))
     except OSError as exc:
-        raise InputError(f"cannot read {path}: {exc.strerror}") from None
+        raise InputError(f"cannot read {path}: {exc.strerror or exc}") from None
     except (RuntimeError, ValueError, IndexError) as exc:  # ezc3d's parse errors
         raise InputError(f"{path}: not a readable C3D file ({exc})") from None
     params = c["parameters"]

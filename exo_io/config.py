@@ -263,10 +263,21 @@ def read_yaml_mapping(path: str | Path) -> Mapping[str, Any] | None:
     except OSError as exc:
         raise ConfigError(f"cannot read config {path}: {exc.strerror}") from exc
     except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
+        raise ConfigError(f"{path}: not valid YAML: {_yaml_problem(exc)}") from None
     if raw is not None and not isinstance(raw, Mapping):
         raise ConfigError(f"{path}: the top level must be a mapping")
     return raw
+
+
+def _yaml_problem(exc: yaml.YAMLError) -> str:
+    """One line for a YAML error: the problem and where (PyYAML's own text spans several,
+    with a quoted snippet of the file).
+    """
+    mark = getattr(exc, "problem_mark", None)
+    problem = getattr(exc, "problem", None)
+    if problem and mark is not None:
+        return f"{problem} at line {mark.line + 1}, column {mark.column + 1}"
+    return " ".join(str(exc).split())
 
 
 def load_config(path: str | Path, subject: Mapping[str, Any] | None = None) -> PipelineConfig:

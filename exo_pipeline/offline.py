@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import os
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -11,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from exo_core.errors import ProcessError
+from exo_core.errors import ProcessError, UsageError
 from exo_core.names import BASE, COORDINATES, JOINTS
 from exo_dynamics.contact import GroundLoad
 from exo_dynamics.inverse_dynamics import InverseDynamics
@@ -364,10 +365,23 @@ def write_outputs(w: BagWriter, res: Result) -> None:
         w.write_raw(topics.JOINT_TORQUES, JOINT_STATE, log_ns, jt[k])
 
 
+def check_csv_dir(directory: str | Path) -> None:
+    """Refuse, before any work, a CSV folder that cannot be made (UsageError)."""
+    d = Path(directory).absolute()
+    parent = next(p for p in (d, *d.parents) if p.exists())
+    if not parent.is_dir():
+        raise UsageError(f"cannot write CSV files to {directory}: {parent} is not a folder")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise UsageError(f"cannot write CSV files to {directory}: {parent} is not writable")
+
+
 def write_csv(directory: str | Path, res: Result) -> list[Path]:
     """CSV files of the joint states and torques (one row per frame)."""
     d = Path(directory)
-    d.mkdir(parents=True, exist_ok=True)
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:  # e.g. a parent that is a file, or no permission
+        raise UsageError(f"cannot write CSV files to {d}: {exc.strerror or exc}") from None
     t = np.array([e.t for e in res.estimates])[:, None]
     q = np.array([e.q for e in res.estimates])
     qd = np.array([e.qd for e in res.estimates])
@@ -396,6 +410,8 @@ def process_bag(
     """Run the whole offline pipeline on a bag; ``show_progress``: one bar on stderr over
     every stage (reading, estimating, writing), or the caller's :class:`StageBar`.
     """
+    if csv_dir is not None:
+        check_csv_dir(csv_dir)
     bar = show_progress if isinstance(show_progress, StageBar) else StageBar(show_progress)
     own = bar is not show_progress
     try:

@@ -125,6 +125,7 @@ def cmd_play(args: argparse.Namespace) -> int:
     """``exo play``: publish a bag's messages with their timing."""
     _network(args)
     import rclpy
+    from rclpy.duration import Duration
 
     from exo_io.bagio import bag_topics
     from exo_ros.play import Player, play, read_raw
@@ -145,9 +146,13 @@ def cmd_play(args: argparse.Namespace) -> int:
         player = Player(node, clock=args.clock)
         for m in {m.topic: m for m in messages}.values():
             player.publisher(m.topic, m.msgtype)
-        time.sleep(args.wait)  # let subscribers discover the publishers
+        pubs = list(player.publishers.values())
+        deadline = time.monotonic() + args.wait  # until every topic has a subscriber
+        while time.monotonic() < deadline and not all(p.get_subscription_count() for p in pubs):
+            time.sleep(0.01)
         n = play(player, args.bag, args.rate, args.loop, args.topics or None, stop.is_set)
-        time.sleep(0.2)  # let reliable publishers deliver the tail
+        for pub in pubs:  # reliable subscribers have the tail before the process exits
+            pub.wait_for_all_acked(Duration(seconds=10))
         print(f"exo play: published {n} messages on {len(player.sent)} topics")
     finally:
         node.destroy_node()
@@ -243,7 +248,7 @@ def add_parsers(sub: Any) -> None:
     p.add_argument("--clock", action="store_true", help="also publish /clock (bag time)")
     p.add_argument("--topics", nargs="+", help="only these topics")
     p.add_argument("--wait", type=cli_args.non_negative, default=1.0,
-                   help="s to wait for subscribers first")
+                   help="s to wait at most for a subscriber on every topic before publishing")
     _common(p)
     p.set_defaults(func=cmd_play)
     rec = sub.add_parser("record", help="record live topics to an mcap bag")
