@@ -70,3 +70,51 @@ def worst_truth_error() -> Callable[[Any, Any], float]:
 
     return worst
 
+
+
+@pytest.fixture(scope="session")
+def predicted_torque_std() -> Callable[..., dict[str, float]]:
+    """``predicted(bag, cfg, result, plate_force_std=1.0, plate_moment_std=0.05)``: per
+    coordinate, the RMS over frames of the torque std the estimate claims (see below): a
+    reasoned accuracy bound for a noisy synthetic trial, from its noise, not a past run.
+    """
+    import numpy as np
+
+    from exo_core.names import COORDINATES
+    from exo_dynamics.inverse_dynamics import InverseDynamics
+    from exo_pipeline.offline import load_trial
+
+    def predicted(bag: Any, cfg: Any, res: Any, plate_force_std: float = 1.0,
+                  plate_moment_std: float = 0.05) -> dict[str, float]:
+        """RMS over frames of the torque std that the smoother's own posterior variances
+        (``var_q``, ``var_qd``, ``var_qdd`` of each coordinate) and the plates' noise predict,
+        linearised by central differences of the inverse dynamics. The bank's coordinates are
+        independent filters; within one the q/qd/qdd covariances are not published, so they
+        are taken as independent (correlated to +-1 they would add 2-15 % here).
+        """
+        dyn = InverseDynamics(cfg.biped(), cfg.plates)
+        plates = load_trial(bag, cfg).plates
+        h, var = 1e-6, np.zeros((res.frames, len(COORDINATES)))
+        for k, e in enumerate(res.estimates):
+            w = {n: tuple(np.array(x, float) for x in buf.at(e.t)) for n, buf in plates.items()
+                 if buf.at(e.t) is not None}
+            x0 = [e.q, e.qd, e.qdd]
+            for which, v in enumerate((e.var_q, e.var_qd, e.var_qdd)):
+                for c in range(len(COORDINATES)):
+                    up, dn = [a.copy() for a in x0], [a.copy() for a in x0]
+                    up[which][c] += h
+                    dn[which][c] -= h
+                    d = (dyn.step(*up, w).tau - dyn.step(*dn, w).tau) / (2 * h)
+                    var[k] += d * d * v[c]
+            for name in w:
+                for i, std in enumerate([plate_force_std] * 3 + [plate_moment_std] * 3):
+                    up = {n: (f.copy(), m.copy()) for n, (f, m) in w.items()}
+                    dn = {n: (f.copy(), m.copy()) for n, (f, m) in w.items()}
+                    up[name][i // 3][i % 3] += h
+                    dn[name][i // 3][i % 3] -= h
+                    d = (dyn.step(*x0, up).tau - dyn.step(*x0, dn).tau) / (2 * h)
+                    var[k] += (d * std) ** 2
+        rms = np.sqrt(var.mean(axis=0))
+        return {c: float(rms[i]) for i, c in enumerate(COORDINATES)}
+
+    return predicted

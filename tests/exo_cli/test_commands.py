@@ -92,10 +92,28 @@ def test_synth_and_process(walk: Path, processed: Path) -> None:
 
 
 def test_demo(tmp_path: Path) -> None:
+    """``exo demo``; its RMSE table is the one the README's accuracy table and
+    docs/accuracy.md quote (printed here with ``pytest -s``), to the 0.1 N m they give.
+    """
+    import re
+
     text = _ok(exo("demo", "--out", tmp_path / "demo", "--quiet"))
     assert "walk_5kmh" in text
-    assert "RMSE" in text
     assert (tmp_path / "demo" / "metadata.yaml").is_file()
+    from decimal import ROUND_HALF_UP, Decimal
+
+    rmse = dict(re.findall(r"^  ([a-z]+_[rl]) +([0-9.]+) +[0-9.]+$",
+                           text.split("torque RMSE")[1], flags=re.M))
+    print("\nexo demo: torque RMSE N m", rmse)
+    assert len(rmse) == 6
+
+    def tenth(printed: str) -> str:  # the printed 2 decimals, rounded as a reader does
+        return str(Decimal(printed).quantize(Decimal("0.1"), ROUND_HALF_UP))
+
+    quoted = ", ".join(f"{j} {tenth(rmse[j + '_r'])}/{tenth(rmse[j + '_l'])}"
+                       for j in ("hip", "knee", "ankle")) + " N m"
+    for doc in (ROOT / "README.md", ROOT / "docs" / "accuracy.md"):
+        assert quoted in doc.read_text(), (doc.name, quoted)
 
 
 def test_urdf(tmp_path: Path) -> None:

@@ -11,7 +11,13 @@ from exo_core.names import COORDINATES, JOINTS
 from exo_io.bagio import BagError, open_writer, read_bag, set_floats
 from exo_io.config import ConfigError, parse_config
 from exo_msgs_py import topics
-from exo_pipeline.offline import JOINT_STATE, TORQUE_NAMES, WRENCH, ProcessError, process_bag
+from exo_pipeline.offline import (
+    JOINT_STATE,
+    TORQUE_NAMES,
+    WRENCH,
+    ProcessError,
+    process_bag,
+)
 from exo_sim.walk_bag import SynthSettings, plate_config, synth_config, write_synthetic
 
 SHORT = {"duration": 4.0, "plate_rate": 500.0}  # 4 strides at 5 km/h; plates aligned at 5x
@@ -66,20 +72,28 @@ def test_noise_free_angles_through_the_smoother(clean_bag):
         clean_bag, _cfg(0.0, filter="rts", noise_std=1e-4, jerk_psd=1e4), show_progress=False
     )
     rmse = truth_rmse(clean_bag, res)
+    print("\nnoise-free angles, RTS: RMSE N m", {j: round(v, 2) for j, v in rmse.items()})
     assert max(rmse.values()) < 0.5, rmse
 
 
 @pytest.mark.slow
-def test_noisy_trial_hip_and_knee_rmse(noisy_bag):
+def test_noisy_trial_hip_and_knee_rmse(noisy_bag, predicted_torque_std):
     """0.5 deg angle noise, 1 mm pelvis noise, 1 N plate noise, 20 N threshold, RTS.
 
-    Measured over seeds 0-2: hip 4.8-7.3 N m, knee 2.0-2.9 N m (65 kg). Bounds: hip 9 N m
-    (0.14 N m/kg) and knee 4 N m (0.06 N m/kg), about 1.3x the worst seed; both are well
-    under the 0.18-0.30 N m/kg that published IMU-based estimators reach and a few percent
-    of the 1.2-1.4 N m/kg peaks.
+    Reasoned bound: no joint's RMSE above the torque std that the estimator's own posterior
+    (the RTS variances, the plates' noise: 1 N, 0.05 m x 1 N) predicts through the model
+    (``predicted_torque_std``, tests/conftest.py: about 11 / 4 / 1.8 N m at hip / knee /
+    ankle, printed): an estimate worse than it says is wrong. The smoother overstates its
+    uncertainty about 2x at the hip, so the older bounds hip 9 N m and knee 4 N m (1.3x the
+    worst of seeds 0-2 when set, not derived) stay, being tighter: no loosening.
     """
-    res = process_bag(noisy_bag, _cfg(filter="rts", noise_std=np.deg2rad(0.5)), show_progress=False)
+    cfg = _cfg(filter="rts", noise_std=np.deg2rad(0.5))
+    res = process_bag(noisy_bag, cfg, show_progress=False)
     rmse = truth_rmse(noisy_bag, res)
+    pred = predicted_torque_std(noisy_bag, cfg, res)
+    print("\nnoisy trial, seed 1, RTS: RMSE / predicted std N m:",
+          {j: f"{rmse[j]:.2f} / {pred[j]:.2f}" for j in JOINTS})
+    assert all(rmse[j] <= pred[j] for j in JOINTS), (rmse, pred)
     assert max(rmse["hip_r"], rmse["hip_l"]) < 9.0, rmse
     assert max(rmse["knee_r"], rmse["knee_l"]) < 4.0, rmse
     # Every input sample was used: nothing rejected in a clean recording.

@@ -134,7 +134,10 @@ def test_states_and_torques(replay):
         np.nanmax(np.abs(live_q - [e.q for e in offline.estimates]))
     )
     print("max |live - offline|:", worst)
-    assert all(v <= TOL for v in worst.values()), worst
+    # Bit-exact, as docs/live.md says: the node runs the offline step's code on the same
+    # float64 inputs in the same order (no fused or reordered arithmetic), so the difference
+    # is 0.0, not merely round-off.
+    assert all(v == 0.0 for v in worst.values()), worst
 
 
 def _fz(offline, leg):

@@ -38,18 +38,23 @@ def test_true_kinematics_and_seat_plate_reproduce_true_torques(sts_bag, worst_tr
     assert worst < 1e-6
 
 
-def test_measured_angles_give_sts_torques_within_bounds(sts_bag):
-    """0.5 deg / 1 mm noise through Kalman + RTS, 20 N thresholds.
+def test_measured_angles_give_sts_torques_within_bounds(sts_bag, predicted_torque_std):
+    """0.5 deg / 1 mm noise through Kalman + RTS, 20 N thresholds, noise-free plates.
 
-    Measured RMSE: hip 4.0/5.1, knee 1.2/1.6, ankle 0.8/0.9 N m (l/r). The hip carries the
-    HAT (68 % of body mass) times the error of the twice-differentiated 1 mm pelvis noise,
-    as in the walking trial (hip 5-7 N m). Bounds: hip 8 N m (0.12 N m/kg, 1.6x measured),
-    knee and ankle 3 N m, all under 10 % of the 50-90 N m peaks.
+    Reasoned bound: no joint's RMSE above the torque std the smoother's own posterior
+    predicts through the model (``predicted_torque_std``, tests/conftest.py; printed with
+    the RMSE). The hip carries the HAT (68 % of body mass) times the error of the
+    twice-differentiated pelvis noise, as in the walking trial. The older bounds, hip 8 N m
+    and knee and ankle 3 N m (1.6x the RMSE measured when set, not derived), stay where
+    they are tighter: the rules forbid loosening them.
     """
-    res = process_bag(
-        sts_bag, _cfg(20.0, filter="rts", noise_std=np.deg2rad(0.5)), show_progress=False
-    )
+    cfg = _cfg(20.0, filter="rts", noise_std=np.deg2rad(0.5))
+    res = process_bag(sts_bag, cfg, show_progress=False)
     rmse = truth_rmse(sts_bag, res)
+    pred = predicted_torque_std(sts_bag, cfg, res, plate_force_std=0.0, plate_moment_std=0.0)
+    print("\nsit-to-stand, RTS: RMSE / predicted std N m:",
+          {j: f"{rmse[j]:.2f} / {pred[j]:.2f}" for j in rmse})
+    assert all(rmse[j] <= pred[j] for j in rmse), (rmse, pred)
     assert max(rmse["hip_r"], rmse["hip_l"]) < 8.0, rmse
     assert max(rmse[j] for j in ("knee_r", "knee_l", "ankle_r", "ankle_l")) < 3.0, rmse
 

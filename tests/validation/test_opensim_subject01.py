@@ -121,6 +121,19 @@ def test_rms_and_correlation(result: dict, joint: str) -> None:
     assert result["corr"][joint] > CORR_BOUND
 
 
+def test_docs_table_is_what_this_prints(result: dict) -> None:
+    """docs/accuracy.md's subject01 table is this comparison's output (``pytest -s``)."""
+    from pathlib import Path
+
+    rows = [f"| {j} | {result['rms'][j]:.2f} | {result['rms'][j] / BODY_MASS:.3f} | "
+            f"{result['max_abs'][j]:.2f} | {result['corr'][j]:.4f} |"
+            for j in ("hip_r", "knee_r", "ankle_r", "hip_l", "knee_l", "ankle_l")]
+    print("\n" + "\n".join(rows))
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "accuracy.md").read_text()
+    missing = [r for r in rows if r not in doc]
+    assert not missing, missing
+
+
 @pytest.mark.parametrize("name", list(SOURCE_PEAKS))
 def test_stance_peaks(result: dict, name: str) -> None:
     ours, opensim = result["peaks"][name]
