@@ -100,6 +100,37 @@ def test_noisy_trial_hip_and_knee_rmse(noisy_bag, predicted_torque_std):
     assert all(res.stats.n_rejected(t) == 0 for t in res.stats.topics())
 
 
+@pytest.fixture(scope="module")
+def causal_run(noisy_bag, predicted_torque_std):
+    """The noisy trial through the causal Kalman filter (what the live nodes run): RMSE and
+    the torque std its own posterior predicts.
+    """
+    cfg = _cfg(filter="kalman", noise_std=np.deg2rad(0.5))
+    res = process_bag(noisy_bag, cfg, show_progress=False)
+    rmse, pred = truth_rmse(noisy_bag, res), predicted_torque_std(noisy_bag, cfg, res)
+    print("\nnoisy trial, seed 1, causal Kalman: RMSE / predicted std N m:",
+          {j: f"{rmse[j]:.2f} / {pred[j]:.2f}" for j in JOINTS})
+    return rmse, pred
+
+
+@pytest.mark.slow
+def test_noisy_trial_causal_kalman_hip_and_knee(causal_run):
+    """The causal filter lags (no smoothing), so its torques are 3-4x the smoother's; hip
+    and knee stay within the torque std its own posterior predicts (the reasoned bound of
+    test_noisy_trial_hip_and_knee_rmse).
+    """
+    rmse, pred = causal_run
+    assert all(rmse[j] <= pred[j] for j in JOINTS if not j.startswith("ankle")), (rmse, pred)
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="issue 20: the causal filter's lag puts ankle_l's "
+                   "RMSE (3.82 N m) above the torque std its posterior predicts (3.69)")
+def test_noisy_trial_causal_kalman_ankle(causal_run):
+    rmse, pred = causal_run
+    assert all(rmse[j] <= pred[j] for j in ("ankle_r", "ankle_l")), (rmse, pred)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
 def test_bag_round_trip(tmp_path, storage):
