@@ -63,10 +63,10 @@ def test_true_kinematics_reproduce_true_torques(clean_bag, worst_truth_error):
 def test_noise_free_angles_through_the_smoother(clean_bag):
     """Noise-free angles through the Kalman + RTS smoother: RMSE <= 0.5 N m per joint.
 
-    Measured 0.02-0.14 N m: the remaining error is the white-jerk model's bias on a real
-    gait signal, largest at the 4 s trial's ends; 0.5 N m (0.008 N m/kg, under 1 % of the
-    peak hip torque) leaves room for seeds without hiding a broken filter (a 1-frame lag
-    alone gives several N m).
+    Printed 0.00-0.13 N m (``pytest -s``): the remaining error is the white-jerk model's
+    bias on a real gait signal, largest at the 4 s trial's ends; 0.5 N m (0.008 N m/kg,
+    under 1 % of the peak hip torque) leaves room for seeds without hiding a broken filter
+    (a 1-frame lag alone gives several N m).
     """
     res = process_bag(
         clean_bag, _cfg(0.0, filter="rts", noise_std=1e-4, jerk_psd=1e4), show_progress=False

@@ -323,8 +323,17 @@ def test_exo_process_estimated_bag(tmp_path: object) -> None:
     rmse = truth_rmse(tmp / "in", res)
     assert rmse is not None
     worst = max(rmse[j] for j in ("hip_r", "knee_r", "hip_l", "knee_l")) / MASS
-    print(f"\nexo process, estimated GRF, 4 s bag: worst hip/knee RMSE {worst:.3f} N m/kg")
-    assert worst < 0.45  # measured 0.356 (RTS on 0.5 deg angles; cf. the "rts" rows above)
+    std = res.wearable.tau_std
+    claimed = {j: float(np.sqrt(np.nanmean(std[:, COORDINATES.index(j)] ** 2)))
+               for j in ("hip_r", "knee_r", "hip_l", "knee_l")}
+    print(f"\nexo process, estimated GRF, 4 s bag: worst hip/knee RMSE {worst:.3f} N m/kg; "
+          "RMSE / RMS of the published std N m: "
+          + ", ".join(f"{j} {rmse[j]:.2f} / {claimed[j]:.2f}" for j in claimed))
+    # Reasoned bound: no worse than the torque std the estimate publishes with it (its
+    # kinematic and ground-reaction-model parts); the older 0.45 N m/kg (measured 0.356
+    # + 25 %, not derived) stays where it is tighter.
+    assert all(rmse[j] <= claimed[j] for j in claimed), (rmse, claimed)
+    assert worst < 0.45
     assert any("estimated vs plate-based" in n for n in res.notes)
     counts: dict[str, int] = {}
     for m in read_bag(tmp / "out", [wt.UNCERTAINTY_TOPIC, "/exo/ground_reaction/foot_r"]):
