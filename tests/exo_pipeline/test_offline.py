@@ -11,7 +11,13 @@ from exo_core.names import COORDINATES, JOINTS
 from exo_io.bagio import BagError, open_writer, read_bag, set_floats
 from exo_io.config import ConfigError, parse_config
 from exo_msgs_py import topics
-from exo_pipeline.offline import JOINT_STATE, TORQUE_NAMES, WRENCH, ProcessError, process_bag
+from exo_pipeline.offline import (
+    JOINT_STATE,
+    TORQUE_NAMES,
+    WRENCH,
+    ProcessError,
+    process_bag,
+)
 from exo_sim.walk_bag import SynthSettings, plate_config, synth_config, write_synthetic
 
 SHORT = {"duration": 4.0, "plate_rate": 500.0}  # 4 strides at 5 km/h; plates aligned at 5x
@@ -57,33 +63,72 @@ def test_true_kinematics_reproduce_true_torques(clean_bag, worst_truth_error):
 def test_noise_free_angles_through_the_smoother(clean_bag):
     """Noise-free angles through the Kalman + RTS smoother: RMSE <= 0.5 N m per joint.
 
-    Measured 0.02-0.14 N m: the remaining error is the white-jerk model's bias on a real
-    gait signal, largest at the 4 s trial's ends; 0.5 N m (0.008 N m/kg, under 1 % of the
-    peak hip torque) leaves room for seeds without hiding a broken filter (a 1-frame lag
-    alone gives several N m).
+    Printed 0.00-0.13 N m (``pytest -s``): the remaining error is the white-jerk model's
+    bias on a real gait signal, largest at the 4 s trial's ends; 0.5 N m (0.008 N m/kg,
+    under 1 % of the peak hip torque) leaves room for seeds without hiding a broken filter
+    (a 1-frame lag alone gives several N m).
     """
     res = process_bag(
         clean_bag, _cfg(0.0, filter="rts", noise_std=1e-4, jerk_psd=1e4), show_progress=False
     )
     rmse = truth_rmse(clean_bag, res)
+    print("\nnoise-free angles, RTS: RMSE N m", {j: round(v, 2) for j, v in rmse.items()})
     assert max(rmse.values()) < 0.5, rmse
 
 
 @pytest.mark.slow
-def test_noisy_trial_hip_and_knee_rmse(noisy_bag):
+def test_noisy_trial_hip_and_knee_rmse(noisy_bag, predicted_torque_std):
     """0.5 deg angle noise, 1 mm pelvis noise, 1 N plate noise, 20 N threshold, RTS.
 
-    Measured over seeds 0-2: hip 4.8-7.3 N m, knee 2.0-2.9 N m (65 kg). Bounds: hip 9 N m
-    (0.14 N m/kg) and knee 4 N m (0.06 N m/kg), about 1.3x the worst seed; both are well
-    under the 0.18-0.30 N m/kg that published IMU-based estimators reach and a few percent
-    of the 1.2-1.4 N m/kg peaks.
+    Reasoned bound: no joint's RMSE above the torque std that the estimator's own posterior
+    (the RTS variances, the plates' noise: 1 N, 0.05 m x 1 N) predicts through the model
+    (``predicted_torque_std``, tests/conftest.py: about 11 / 4 / 1.8 N m at hip / knee /
+    ankle, printed): an estimate worse than it says is wrong. The smoother overstates its
+    uncertainty about 2x at the hip, so the older bounds hip 9 N m and knee 4 N m (1.3x the
+    worst of seeds 0-2 when set, not derived) stay, being tighter: no loosening.
     """
-    res = process_bag(noisy_bag, _cfg(filter="rts", noise_std=np.deg2rad(0.5)), show_progress=False)
+    cfg = _cfg(filter="rts", noise_std=np.deg2rad(0.5))
+    res = process_bag(noisy_bag, cfg, show_progress=False)
     rmse = truth_rmse(noisy_bag, res)
+    pred = predicted_torque_std(noisy_bag, cfg, res)
+    print("\nnoisy trial, seed 1, RTS: RMSE / predicted std N m:",
+          {j: f"{rmse[j]:.2f} / {pred[j]:.2f}" for j in JOINTS})
+    assert all(rmse[j] <= pred[j] for j in JOINTS), (rmse, pred)
     assert max(rmse["hip_r"], rmse["hip_l"]) < 9.0, rmse
     assert max(rmse["knee_r"], rmse["knee_l"]) < 4.0, rmse
     # Every input sample was used: nothing rejected in a clean recording.
     assert all(res.stats.n_rejected(t) == 0 for t in res.stats.topics())
+
+
+@pytest.fixture(scope="module")
+def causal_run(noisy_bag, predicted_torque_std):
+    """The noisy trial through the causal Kalman filter (what the live nodes run): RMSE and
+    the torque std its own posterior predicts.
+    """
+    cfg = _cfg(filter="kalman", noise_std=np.deg2rad(0.5))
+    res = process_bag(noisy_bag, cfg, show_progress=False)
+    rmse, pred = truth_rmse(noisy_bag, res), predicted_torque_std(noisy_bag, cfg, res)
+    print("\nnoisy trial, seed 1, causal Kalman: RMSE / predicted std N m:",
+          {j: f"{rmse[j]:.2f} / {pred[j]:.2f}" for j in JOINTS})
+    return rmse, pred
+
+
+@pytest.mark.slow
+def test_noisy_trial_causal_kalman_hip_and_knee(causal_run):
+    """The causal filter lags (no smoothing), so its torques are 3-4x the smoother's; hip
+    and knee stay within the torque std its own posterior predicts (the reasoned bound of
+    test_noisy_trial_hip_and_knee_rmse).
+    """
+    rmse, pred = causal_run
+    assert all(rmse[j] <= pred[j] for j in JOINTS if not j.startswith("ankle")), (rmse, pred)
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="issue 20: the causal filter's lag puts ankle_l's "
+                   "RMSE (3.82 N m) above the torque std its posterior predicts (3.69)")
+def test_noisy_trial_causal_kalman_ankle(causal_run):
+    rmse, pred = causal_run
+    assert all(rmse[j] <= pred[j] for j in ("ankle_r", "ankle_l")), (rmse, pred)
 
 
 @pytest.mark.slow
