@@ -51,6 +51,9 @@ def shift_stamp(msg: RawMessage, offset_ns: int) -> bytes:
     return bytes(out)
 
 
+ACK_TIMEOUT = 5.0  # s a fast replay waits for its readers' acknowledgements at most
+
+
 @dataclass
 class Player:
     """Publishers for a bag's topics on ``node``; :meth:`publish` sends one raw message."""
@@ -70,10 +73,19 @@ class Player:
             self.publishers[topic] = pub
         return pub
 
-    def publish(self, msg: RawMessage, offset_ns: int = 0) -> None:
-        """Publish ``msg`` (stamp shifted by ``offset_ns``) and, with ``clock``, ``/clock``."""
-        self.publisher(msg.topic, msg.msgtype).publish(shift_stamp(msg, offset_ns))
-        self.sent[msg.topic] = self.sent.get(msg.topic, 0) + 1
+    def publish(self, msg: RawMessage, offset_ns: int = 0, paced: bool = True) -> None:
+        """Publish ``msg`` (stamp shifted by ``offset_ns``) and, with ``clock``, ``/clock``.
+        Not ``paced`` (as fast as possible), every half queue of a topic waits for its
+        readers' acknowledgements, so that a reliable reader slower than the loop loses
+        nothing to the keep-last queue.
+        """
+        pub = self.publisher(msg.topic, msg.msgtype)
+        pub.publish(shift_stamp(msg, offset_ns))
+        n = self.sent[msg.topic] = self.sent.get(msg.topic, 0) + 1
+        if not paced and n % max(self.depth // 2, 1) == 0:
+            from rclpy.duration import Duration
+
+            pub.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT))
         if self.clock:
             from rosgraph_msgs.msg import Clock
 
@@ -114,7 +126,7 @@ def play(
                 wait = start + (m.log_ns - t0) * 1e-9 / rate - time.monotonic()
                 if wait > 0:
                     sleep(wait)
-            player.publish(m, offset)
+            player.publish(m, offset, paced=rate > 0)
             n += 1
         lap += 1
         if not loop:
