@@ -1,1 +1,1 @@
-"""Rigid-body model of the lower limbs, inverse dynamics, reference formulations."""
+"""The lower-limb model: anthropometry, URDF, contact, inverse dynamics, ground reaction."""
