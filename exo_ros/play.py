@@ -61,6 +61,7 @@ class Player:
     node: Any
     clock: bool = False
     depth: int = 1000
+    fast: bool = False  # set by :func:`play` for ``rate <= 0``
     publishers: dict[str, Any] = field(default_factory=dict)
     sent: dict[str, int] = field(default_factory=dict)
     _clock_pub: Any = None
@@ -73,16 +74,16 @@ class Player:
             self.publishers[topic] = pub
         return pub
 
-    def publish(self, msg: RawMessage, offset_ns: int = 0, paced: bool = True) -> None:
+    def publish(self, msg: RawMessage, offset_ns: int = 0) -> None:
         """Publish ``msg`` (stamp shifted by ``offset_ns``) and, with ``clock``, ``/clock``.
-        Not ``paced`` (as fast as possible), every half queue of a topic waits for its
-        readers' acknowledgements, so that a reliable reader slower than the loop loses
-        nothing to the keep-last queue.
+        With ``fast`` (as fast as possible), every half queue of a topic waits for its
+        readers' acknowledgements, so that the writer's keep-last queue drops nothing a
+        reader has not received (a reader slower than the loop may still overwrite its own).
         """
         pub = self.publisher(msg.topic, msg.msgtype)
         pub.publish(shift_stamp(msg, offset_ns))
         n = self.sent[msg.topic] = self.sent.get(msg.topic, 0) + 1
-        if not paced and n % max(self.depth // 2, 1) == 0:
+        if self.fast and n % max(self.depth // 2, 1) == 0:
             from rclpy.duration import Duration
 
             pub.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT))
@@ -111,6 +112,7 @@ def play(
     messages = list(read_raw(bag, topics))
     if not messages:
         return 0
+    player.fast = rate <= 0
     t0 = messages[0].log_ns
     span = messages[-1].log_ns - t0
     gaps = sorted(b.log_ns - a.log_ns for a, b in pairwise(messages))
@@ -126,7 +128,7 @@ def play(
                 wait = start + (m.log_ns - t0) * 1e-9 / rate - time.monotonic()
                 if wait > 0:
                     sleep(wait)
-            player.publish(m, offset, paced=rate > 0)
+            player.publish(m, offset)
             n += 1
         lap += 1
         if not loop:

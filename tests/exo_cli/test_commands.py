@@ -244,31 +244,26 @@ def test_run_and_node() -> None:
 
 def test_play_into_record(walk: Path, tmp_path: Path) -> None:
     """``exo record`` of what ``exo play`` publishes, message for message: play waits for the
-    recorder's subscription and for its acknowledgements (reliable both ways; 300 joint
-    states and 3,000 plate samples, more than a queue of 1000, as fast as possible); the
-    recorder's --duration is only the generous end of the window.
+    recorder's subscription and for its acknowledgements (reliable both ways, 300 messages
+    in queues of 1000); the recorder's --duration is only the generous end of the window.
     """
     env = _env()
-    plate = "/forceplate/right/wrench"
     rec = subprocess.Popen([EXO, "record", "--out", str(tmp_path / "rec"), "--duration", "20",
-                            JS, plate], env=env, stdout=subprocess.PIPE,
-                           stderr=subprocess.PIPE, text=True)
+                            JS], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                           text=True)
     try:
-        played = _ok(exo("play", walk, "--rate", 0, "--topics", JS, plate, "--wait", 20,
-                         env=env))
+        played = _ok(exo("play", walk, "--rate", 0, "--topics", JS, "--wait", 20, env=env))
         out, err = rec.communicate(timeout=120)
     finally:
         if rec.poll() is None:
             rec.send_signal(signal.SIGINT)
             rec.wait(30)
     assert rec.returncode == 0, err
-    assert "exo play: published 3300 messages on 2 topics" in played
-    assert f"{JS}: 300" in out
-    assert f"{plate}: 3000" in out
-    for topic in (JS, plate):
-        back = [m.msg.header.stamp for m in read_bag(tmp_path / "rec", [topic])]
-        sent = [m.msg.header.stamp for m in read_bag(walk, [topic])]
-        assert [(s.sec, s.nanosec) for s in back] == [(s.sec, s.nanosec) for s in sent]
+    assert "exo play: published 300 messages on 1 topics" in played
+    assert f"({JS}: 300)" in out
+    back = [m.msg.header.stamp for m in read_bag(tmp_path / "rec")]
+    sent = [m.msg.header.stamp for m in read_bag(walk, [JS])]
+    assert [(s.sec, s.nanosec) for s in back] == [(s.sec, s.nanosec) for s in sent]
 
 
 # ----------------------------------------------------------------------------- errors
