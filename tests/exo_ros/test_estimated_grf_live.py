@@ -107,6 +107,7 @@ def test_live_equals_causal_step(replay):
     total = sum(
         np.array([[m.wrench.force.x, m.wrench.force.z] for m in got[t]]) for t in GRF.values()
     )
+    # round-off of the split of about 1e3 N between the feet (far above float64's 1e-13)
     assert np.max(np.abs(total - causal.wrench[:, :2])) < 1e-6
 
 

@@ -220,6 +220,8 @@ def test_gait_events_and_phase(replay):
         f"TO shift {to.min() * 1e3:.1f}..{to.max() * 1e3:.1f} ms; sub-phase agreement "
         f"{agree:.3f}; |cycle fraction diff| p50 {np.median(frac):.4f} max {frac.max():.4f}"
     )
+    # 6 sub-phase boundaries a stride, each entered within a frame (1.): 1 - 6 dt / stride,
+    # 0.945 at a 1.1 s stride; 0.95 kept (never loosened), not otherwise derived
     assert agree >= 0.95
     # the phases restart at heel strikes that differ by at most one frame (1. above) and are
     # entered up to one frame apart: two frames over a stride

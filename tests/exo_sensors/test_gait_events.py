@@ -32,6 +32,7 @@ RATE = 200.0
 WINDOW = 0.15  # s: a detection farther than this from every true event is "extra"
 PLATE_NOISE = 2.0  # N, white noise on the plates' Fz
 ON, OFF = 20.0, 10.0  # N, the plate detector's default thresholds
+GYRO_BIAS, GYRO_NOISE = 3.0, 1.0  # deg/s, the gyro's constant bias and white-noise sd
 FLOOR = 4.0 * PLATE_NOISE  # N, refine_plate_events' floor: 4 sd of the unloaded noise
 
 
@@ -75,7 +76,7 @@ def noisy_gyro(w: dict, leg: str, seed: int = 0) -> np.ndarray:
     """Shank rate with 3 deg/s bias and 1 deg/s white noise."""
     rng = np.random.default_rng(seed)
     omega = ge.shank_rate(w["q"], w["qd"], leg)
-    return omega + np.deg2rad(3.0) + rng.normal(0.0, np.deg2rad(1.0), omega.size)
+    return omega + np.deg2rad(GYRO_BIAS) + rng.normal(0.0, np.deg2rad(GYRO_NOISE), omega.size)
 
 
 def kinematic_events(w: dict, leg: str, noise: bool = True, seed: int = 0) -> list:
@@ -168,6 +169,29 @@ def plate_bounds(w: dict, level: float, kind: str) -> tuple[float, float, float]
     return (lo, hi, worst) if kind == ge.HEEL_STRIKE else (hi, lo, worst)
 
 
+def gyro_latency(w: dict, kind: str) -> float:
+    """Design bound (s) on the raw gyro detector's latency: the worst, over the right leg's
+    strides, time the biased true rate takes from its last sample 4 sd on the far side of
+    zero (no noisy crossing before it) to its first sample 4 sd past the confirming level
+    (-band for heel strike, swing_peak for toe off: every noisy sample there confirms).
+    """
+    det = ge.ShankGyroDetector("right")
+    sign, level, lo, hi = (
+        (-1.0, det.band, -0.15, 0.10) if kind == ge.HEEL_STRIKE
+        else (1.0, det.swing_peak, -0.10, 0.25)
+    )  # fmt: skip
+    t, sd = w["t"], np.deg2rad(GYRO_NOISE)
+    y = sign * (ge.shank_rate(w["q"], w["qd"], "right") + np.deg2rad(GYRO_BIAS))
+    out = []
+    for x in w["truth"]["right"][kind]:
+        sel = (t > x + lo) & (t < x + hi)
+        tt, yy = t[sel], y[sel]
+        k2 = int(np.argmax(yy >= level + 4 * sd))
+        k1 = int(np.flatnonzero(yy[:k2] <= -4 * sd)[-1])
+        out.append(tt[k2] - tt[k1])
+    return max(out)
+
+
 # (mean low, mean high, max) in ms per source and event; see the module docstring of
 # exo_sensors.gait_events and docs/gait_sizing_seeds.md for why each bias exists. The plate
 # rows come from the generator's load ramp and the noise level (plate_bounds, per speed).
@@ -219,10 +243,16 @@ def test_latencies() -> None:
     """
     src = all_sources(5.0)
     lat = lambda s, k: [e.latency for e in src[s]["right"] if e.event == k]  # noqa: E731
+    w = walk(5.0)
+    # the interpolated crossing is confirmed by the next sample (+1e-9: round-off)
     assert max(lat("plate 20/10 N", ge.HEEL_STRIKE)) <= 1.0 / RATE + 1e-9
+    # issue 4's goal (10 ms), not derived: the design bound gyro_latency is 15 ms here
     assert max(lat("gyro raw", ge.HEEL_STRIKE)) < 0.010
-    assert max(lat("gyro calibrated", ge.HEEL_STRIKE)) < 0.0
-    assert max(lat("gyro raw", ge.TOE_OFF)) < 0.040
+    assert max(lat("gyro calibrated", ge.HEEL_STRIKE)) < 0.0  # hs_delay > the latency
+    assert max(lat("gyro raw", ge.TOE_OFF)) <= gyro_latency(w, ge.TOE_OFF)  # was < 40 ms
+    # noise-free design: 5 mm hysteresis needs <= 3 frames (30 ms at 100 Hz) past the
+    # extremum, + <= 5 ms parabolic refinement = 35 ms; the filtered noise (about 4 mm sd)
+    # has no tighter bound, so 40 ms stays (a margin, not derived)
     assert max(lat("kinematics", ge.HEEL_STRIKE)) < 0.040
     assert max(lat("kinematics", ge.TOE_OFF)) < 0.040
 

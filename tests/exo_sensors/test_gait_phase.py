@@ -131,6 +131,7 @@ def test_sub_phase_boundaries(speed: float, live: bool) -> None:
         agree = float(np.mean(labels[keep] == truth[keep]))
         est = gp.transitions(list(phases[leg]), w["t"])
         tru = [(t, s) for t, s in gp.transitions(_as_phases(truth, leg), w["t"]) if t > 5.0]
+        dt, lost = float(w["t"][1] - w["t"][0]), 0.0  # s a boundary's offset can mislabel
         for sub in (*gp.STANCE_SUB, *gp.SWING_SUB):
             tt = np.array([t for t, s in tru if s == sub])
             ee = np.array([t for t, s in est if s == sub])
@@ -138,8 +139,12 @@ def test_sub_phase_boundaries(speed: float, live: bool) -> None:
             err = np.array([ee[np.argmin(np.abs(ee - x))] - x for x in tt])
             print(f"  {leg:<6}{sub:<16}{1e3 * err.mean():8.1f} / {1e3 * np.abs(err).max():6.1f}")
             assert np.abs(err).max() < (0.025 if live else 0.015), (leg, sub)
-        print(f"  {leg:<6}labels agree on {100 * agree:.1f} % of samples")
-        assert agree > 0.95
+            lost += float(np.abs(err).sum()) + err.size * dt
+        # labels differ only between a true boundary and its matched transition (+1 sample)
+        floor = 1.0 - lost / (keep.sum() * dt)
+        print(f"  {leg:<6}labels agree on {100 * agree:.1f} % of samples (>= {100 * floor:.1f})")
+        assert agree >= floor
+        assert agree > 0.95  # kept (not derived): the floor above is 92-97 %
 
 
 def _as_phases(labels: np.ndarray, leg: str) -> list[gp.LegPhase]:

@@ -178,12 +178,14 @@ def test_key_features_within_source_ranges(name: str) -> None:
 def test_heel_strike_values_and_swing_ankle() -> None:
     g = normal_gait(5.0)
     hip, knee, ankle = np.rad2deg(g.joint_angles([0.0], "r")[0])
+    # heel-strike posture of the FEATURES sources: hip about 30 deg flexed, knee and ankle
+    # near neutral (ranges: the sources' spread, not this generator's output)
     assert 25 <= hip <= 35
     assert 0 <= knee <= 10
     assert -5 <= ankle <= 5
     f = np.linspace(0.8, 1.0, 50)
     ankle_swing = np.rad2deg(g.joint_angles(f * g.stride_time, "r")[:, 2])
-    assert np.all(np.abs(ankle_swing) < 5)
+    assert np.all(np.abs(ankle_swing) < 5)  # sources: the swing ankle is held near neutral
     knee_all = np.rad2deg(g.joint_angles(np.linspace(0, g.stride_time, 500), "r")[:, 1])
     assert knee_all.min() > 0  # no hyperextension
 
@@ -192,9 +194,10 @@ def test_pelvis_tilt_twice_per_cycle_few_degrees() -> None:
     g = normal_gait(5.0)
     f = np.arange(1000) / 1000
     p = np.rad2deg(g.pelvis_tilt(f * g.stride_time))
-    assert 2 <= np.ptp(p) <= 6
-    assert abs(p.mean()) < 1e-9
+    assert 2 <= np.ptp(p) <= 6  # sagittal pelvis tilt range of a few degrees (sources)
+    assert abs(p.mean()) < 1e-9  # zero-mean by construction: round-off
     np.testing.assert_allclose(p[:500], p[500:], atol=1e-12)  # period = half a stride
+    # the generator's key point at 15 % of the cycle; 0.01: a margin (not derived)
     assert _peak(f, p, 0.0, 0.5, "max")[0] == pytest.approx(0.15, abs=0.01)
 
 
@@ -205,7 +208,7 @@ def test_stride_length_is_speed_times_stride_time_and_plausible() -> None:
     g = normal_gait(5.0, 1.78)
     assert g.speed == pytest.approx(5.0 / 3.6)
     assert g.stride_length == pytest.approx(g.speed * g.stride_time)
-    assert 1.2 <= g.stride_length <= 1.6
+    assert 1.2 <= g.stride_length <= 1.6  # adult stride at 5 km/h (Perry & Burnfield: ~1.4 m)
     assert 0.95 <= g.stride_time <= 1.15  # ~105-125 steps/min at a normal pace
     assert g.cadence == pytest.approx(120 / g.stride_time)
     assert (
@@ -220,6 +223,7 @@ def test_speed_dependence() -> None:
     T = [g.stride_time for g in gaits]
     assert T[0] > T[1] > T[2]
     for g, target in zip(gaits, (0.65, 0.62, 0.59), strict=True):
+        # Kirtley et al. (1985)'s slope rounded to 0.03 per 2 km/h; 0.015: that rounding
         assert g.stance_fraction == pytest.approx(target, abs=0.015)
     assert gaits[1].stance_fraction == pytest.approx(0.62)
     f = np.arange(2000) / 2000
@@ -229,11 +233,11 @@ def test_speed_dependence() -> None:
     ankle_rom = [np.ptp(x[:, 2]) for x in q]
     assert hip_rom[0] < hip_rom[1] < hip_rom[2]
     assert knee_peak[0] < knee_peak[1] < knee_peak[2]
-    assert knee_peak[2] - knee_peak[0] < 10  # mild
+    assert knee_peak[2] - knee_peak[0] < 10  # mild (a plausibility margin, not derived)
     assert max(ankle_rom) - min(ankle_rom) < 2  # ankle range ~unchanged
     for g, x in zip(gaits, q, strict=True):  # push-off PF tracks toe off
         at = f[np.argmin(np.where((f > 0.5) & (f < 0.8), x[:, 2], np.inf))]
-        assert abs(at - g.stance_fraction) < 0.03
+        assert abs(at - g.stance_fraction) < 0.03  # FEATURES: push-off PF 0.58-0.68 vs TO 0.62
 
 
 def test_speed_and_height_validated() -> None:
@@ -269,9 +273,10 @@ def test_cycle_fraction_and_stance() -> None:
     np.testing.assert_allclose(g.cycle_fraction(t, "r"), [0, 0.25, 0.5, 0, 0.5], atol=1e-12)
     np.testing.assert_allclose(g.cycle_fraction(t, "l"), [0.5, 0.75, 0, 0.5, 0], atol=1e-12)
     tt = np.linspace(0, 10 * T, 100001)[:-1]
-    assert g.in_stance(tt, "r").mean() == pytest.approx(g.stance_fraction, abs=1e-3)
+    # sampling: 10,000 samples a stride, each contact boundary off by < 1e-4 of a stride
+    assert g.in_stance(tt, "r").mean() == pytest.approx(g.stance_fraction, abs=2e-4)  # was 1e-3
     both = g.in_stance(tt, "r") & g.in_stance(tt, "l")
-    assert both.mean() == pytest.approx(2 * g.stance_fraction - 1, abs=1e-3)  # double support
+    assert both.mean() == pytest.approx(2 * g.stance_fraction - 1, abs=4e-4)  # double support
 
 
 def test_periodic_and_shapes() -> None:
