@@ -223,7 +223,7 @@ def test_speed_dependence() -> None:
     T = [g.stride_time for g in gaits]
     assert T[0] > T[1] > T[2]
     for g, target in zip(gaits, (0.65, 0.62, 0.59), strict=True):
-        # Kirtley et al. (1985)'s slope rounded to 0.03 per 2 km/h; 0.015: that rounding
+        # rounded shares; Kirtley et al. (1985)'s slope gives 0.639 / 0.601 (0.015: not derived)
         assert g.stance_fraction == pytest.approx(target, abs=0.015)
     assert gaits[1].stance_fraction == pytest.approx(0.62)
     f = np.arange(2000) / 2000

@@ -92,25 +92,29 @@ def test_readers() -> None:
     ik = read_table(DATA / "subject01_walk_IK.mot")
     assert ik.in_degrees
     assert ik.data.shape == (151, 11)
-    assert ik.time[1] == pytest.approx(1 / 60, abs=1e-6)
+    assert ik.time[1] == pytest.approx(1 / 60, abs=5e-9)  # written to 8 decimals (was 1e-6)
     grf = read_grf(DATA / "subject01_walk_grf.mot")
     assert set(grf) == {"foot_r", "foot_l"}
     assert grf["foot_r"].force.shape == (1501, 3)
     # SOURCE.md gait events: right heel strike at 0.618 s, left toe-off at 0.788 s.
     t, fy_r, fy_l = grf["foot_r"].time, grf["foot_r"].force[:, 1], grf["foot_l"].force[:, 1]
-    assert t[np.argmax((t > 0.5) & (fy_r > 20))] == pytest.approx(0.618, abs=0.003)
-    assert t[np.argmax((t > 0.5) & (fy_l <= 20))] == pytest.approx(0.788, abs=0.003)
+    # one GRF sample (1/600 s) + SOURCE.md's rounding to 1 ms (0.5 ms); was 0.003
+    assert t[np.argmax((t > 0.5) & (fy_r > 20))] == pytest.approx(0.618, abs=0.0022)
+    assert t[np.argmax((t > 0.5) & (fy_l <= 20))] == pytest.approx(0.788, abs=0.0022)
 
 
 def test_osim_mapping() -> None:
     osim = read_osim(DATA / "subject01.osim")
-    np.testing.assert_allclose(osim.hip_in_pelvis[:2], [-0.0724, -0.0677], atol=1e-4)
+    # the expected values rounded to 4 decimals (was 1e-4)
+    np.testing.assert_allclose(osim.hip_in_pelvis[:2], [-0.0724, -0.0677], atol=5e-5)
     mapping = planar_mapping(osim)
     seg = mapping.subject.segments
+    # SOURCE.md's figures and their rounding: 3-decimal lengths (5e-4), three 4-decimal body
+    # masses (1.5e-4; were 0.001, 0.001, 1e-3); total: the .osim's masses sum to 72.6 kg
     assert mapping.subject.total_mass == pytest.approx(BODY_MASS, abs=1e-3)
-    assert seg["thigh"].length == pytest.approx(0.454, abs=0.001)
-    assert seg["shank"].length == pytest.approx(0.425, abs=0.001)
-    assert seg["foot"].mass == pytest.approx(0.0966 + 1.2074 + 0.2092, abs=1e-3)
+    assert seg["thigh"].length == pytest.approx(0.454, abs=5e-4)
+    assert seg["shank"].length == pytest.approx(0.425, abs=5e-4)
+    assert seg["foot"].mass == pytest.approx(0.0966 + 1.2074 + 0.2092, abs=1.5e-4)
 
 
 @pytest.mark.parametrize("joint", ["hip_r", "knee_r", "ankle_r", "hip_l", "knee_l", "ankle_l"])
@@ -137,7 +141,7 @@ def test_docs_table_is_what_this_prints(result: dict) -> None:
 @pytest.mark.parametrize("name", list(SOURCE_PEAKS))
 def test_stance_peaks(result: dict, name: str) -> None:
     ours, opensim = result["peaks"][name]
-    assert opensim == pytest.approx(SOURCE_PEAKS[name], abs=0.1)
+    assert opensim == pytest.approx(SOURCE_PEAKS[name], abs=0.05)  # 1-decimal rounding (was 0.1)
     assert ours == pytest.approx(opensim, abs=PEAK_TOL)
 
 
