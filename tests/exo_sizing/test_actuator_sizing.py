@@ -27,10 +27,12 @@ def test_sine_torque_peak_and_rms():
     """Tau = A sin(w t) over whole periods: peak A, RMS A / sqrt(2); |tau| percentiles."""
     t = _sine()
     s = statistics.joint_stats(t, 40.0 * np.sin(W * t), np.zeros_like(t))
-    assert s.peak_torque == pytest.approx(40.0, rel=1e-9)
-    assert s.rms_torque == pytest.approx(40.0 / np.sqrt(2), rel=1e-6)
-    # |sin| exceeds sin(x95) for 5 % of the time: x95 = pi/2 - 0.05 pi / 2
-    assert s.p95_torque == pytest.approx(40.0 * np.cos(0.05 * np.pi / 2), rel=1e-3)
+    assert s.peak_torque == pytest.approx(40.0, rel=1e-9)  # a sample on the peak: round-off
+    # uniform samples of sin^2 over whole periods average 1/2 exactly: round-off (was 1e-6)
+    assert s.rms_torque == pytest.approx(40.0 / np.sqrt(2), rel=1e-12)
+    # |sin| exceeds sin(x95) for 5 % of the time: x95 = pi/2 - 0.05 pi / 2; a percentile is
+    # within one sample of phase (W dt) times the slope sin(0.05 pi / 2): 5e-4 (was 1e-3)
+    assert s.p95_torque == pytest.approx(40.0 * np.cos(0.05 * np.pi / 2), rel=5e-4)
     assert s.peak_speed == 0.0
     assert s.positive_work == 0.0
     assert s.negative_work == 0.0
@@ -43,15 +45,19 @@ def test_power_and_work_closed_forms():
     T, V = 30.0, 2.0
     t = _sine(periods=1)
     s = statistics.joint_stats(t, T * np.sin(W * t), V * np.cos(W * t))
-    assert s.positive_work == pytest.approx(T * V / W, rel=1e-4)  # trapezoid, dt = 1 ms
-    assert s.negative_work == pytest.approx(-T * V / W, rel=1e-4)  # trapezoid, dt = 1 ms
-    assert s.peak_positive_power == pytest.approx(T * V / 2, rel=1e-4)  # trapezoid, dt = 1 ms
-    assert s.peak_negative_power == pytest.approx(-T * V / 2, rel=1e-4)  # trapezoid, dt = 1 ms
-    assert s.mean_positive_power == pytest.approx(T * V / W * F, rel=1e-4)  # trapezoid, dt = 1 ms
+    # trapezoid over half-periods of sin(2 W t), crossings on samples: h^2 / 12 with h = 2 W dt
+    # (1.3e-5); the peaks fall on samples (round-off). Were all 1e-4.
+    trap = (2 * W * 1e-3) ** 2 / 12 * 1.01
+    assert s.positive_work == pytest.approx(T * V / W, rel=trap)
+    assert s.negative_work == pytest.approx(-T * V / W, rel=trap)
+    assert s.peak_positive_power == pytest.approx(T * V / 2, rel=1e-12)
+    assert s.peak_negative_power == pytest.approx(-T * V / 2, rel=1e-12)
+    assert s.mean_positive_power == pytest.approx(T * V / W * F, rel=trap)
     s2 = statistics.joint_stats(t, T * np.sin(W * t), V * np.sin(W * t))
-    assert s2.positive_work == pytest.approx(T * V / 2 / F, rel=1e-6)
-    assert s2.negative_work == pytest.approx(0.0, abs=1e-12)
-    assert s2.peak_power == pytest.approx(T * V, rel=1e-6)
+    # the trapezoid is exact for sin^2 over a whole period; peak on a sample (were 1e-6)
+    assert s2.positive_work == pytest.approx(T * V / 2 / F, rel=1e-12)
+    assert s2.negative_work == pytest.approx(0.0, abs=1e-12)  # round-off
+    assert s2.peak_power == pytest.approx(T * V, rel=1e-12)
 
 
 def test_zero_crossings_between_samples_integrate_exactly():
@@ -76,11 +82,13 @@ def test_cycles_mean_and_sd_across_cycles():
     js = res.joint("knee_r")
     assert res.cycles == 4
     assert "right heel strikes" in res.segmentation
-    assert js.cycle_mean.peak_torque == pytest.approx(amps.mean(), rel=1e-6)
-    assert js.cycle_sd.peak_torque == pytest.approx(amps.std(ddof=1), rel=1e-6)
+    # each cycle's peak falls on a sample (125 of 500): round-off (were 1e-6)
+    assert js.cycle_mean.peak_torque == pytest.approx(amps.mean(), rel=1e-12)
+    assert js.cycle_sd.peak_torque == pytest.approx(amps.std(ddof=1), rel=1e-12)
     curves = statistics.cycle_curves(t, tau, js.cycles, 101)
     assert curves.shape == (4, 101)
-    assert curves[:, 25] == pytest.approx(amps, rel=1e-3)  # 25 % of a cycle: sin = 1
+    # 25 % of a cycle: sin = 1, on a sample: round-off (was 1e-3)
+    assert curves[:, 25] == pytest.approx(amps, rel=1e-12)
 
 
 def test_segmentation_fallbacks():
@@ -106,7 +114,8 @@ def test_heel_strikes_from_force_interpolates():
     t = np.array([0.0, 0.01, 0.02, 0.03, 0.04])
     f = np.array([0.0, 10.0, 30.0, 5.0, 40.0])
     strikes = statistics.heel_strikes_from_force(t, f, 20.0)
-    assert strikes == pytest.approx([0.015, 0.0343], abs=1e-4)
+    # linear interpolation, exact: 0.03 + 0.01 * 15 / 35 (was 0.0343, abs=1e-4: its rounding)
+    assert strikes == pytest.approx([0.015, 0.03 + 0.01 * 15 / 35], abs=1e-12)
 
 
 def test_requirements_by_hand():
@@ -243,7 +252,7 @@ def test_vectorised_ratios_equal_the_single_evaluation():
             for a, b in ((c.required_continuous_torque, one.required_continuous_torque),
                          (c.required_peak_torque, one.required_peak_torque),
                          (c.required_motor_speed, one.required_motor_speed)):
-                assert a == pytest.approx(b, rel=1e-12)
+                assert a == pytest.approx(b, rel=1e-12)  # the same arithmetic: round-off
             for k, m in one.margins.items():
                 assert c.margins[k] == pytest.approx(m, rel=1e-12)
 
