@@ -33,8 +33,9 @@ def samples() -> tuple:
 def test_sta_boundary_values() -> None:
     """Ren et al. (2008) transition functions: 1 at heel strike, ~0 at toe off."""
     assert gr.sta_vertical(0.0) == 1.0
-    assert gr.sta_vertical(1.0) < 5e-4
-    assert abs(float(gr.sta_anterior(0.0)) - 1.0) < 1e-12
+    # Ren's exp(-(2 tau)^3) at tau = 1 (was < 5e-4)
+    assert gr.sta_vertical(1.0) == pytest.approx(np.exp(-8.0), rel=1e-12)
+    assert abs(float(gr.sta_anterior(0.0)) - 1.0) < 1e-12  # round-off
     assert abs(float(gr.sta_anterior(1.0))) < 1e-12
     assert np.all(np.diff(gr.sta_vertical(np.linspace(0, 1, 50))) <= 0)
 
@@ -48,7 +49,7 @@ def test_base_wrench_equals_true_total_load() -> None:
         kin = gr.frame_kinematics(b, qp)
         w = gr.base_wrench(b, kin, pin.rnea(b.model, b.data, qp, vp, ap).copy())
         total = sum(ld.wrench for ld in s.loads.values())
-        np.testing.assert_allclose(w, total[[0, 2, 4]], atol=1e-8)
+        np.testing.assert_allclose(w, total[[0, 2, 4]], atol=1e-8)  # round-off on ~1e3 N
 
 
 def test_split_conserves_total_and_is_continuous() -> None:
@@ -60,7 +61,7 @@ def test_split_conserves_total_and_is_continuous() -> None:
     sup = gr.Support(("foot_r", "foot_l"), 0.4, (40.0, 300.0), 0.7, 0.1)
     loads = gr.split(w, sup, kin)
     tot = sum(ld.wrench for ld in loads.values())
-    np.testing.assert_allclose(tot[[0, 2, 4]], w, atol=1e-9)
+    np.testing.assert_allclose(tot[[0, 2, 4]], w, atol=1e-9)  # round-off
     cop_r = -w[2] / w[1]
     x_r = (cop_r - kin.heel_x["foot_r"]) / (kin.toe_x["foot_r"] - kin.heel_x["foot_r"])
     start = gr.Support(("foot_r", "foot_l"), 0.0, (30.0, 700.0), x_r, 0.0)
@@ -92,7 +93,8 @@ def test_linearised_std_matches_monte_carlo() -> None:
         dq, dv, da = (rng.normal(size=9) * np.sqrt(v) for v in var)
         draws.append(gr.frame_torques(b, s.q + dq, s.qd + dv, s.qdd + da, sup).tau)
     mc = np.std(draws, axis=0)
-    np.testing.assert_allclose(res.tau_std[3:], mc[3:], rtol=0.2, atol=0.05)
+    # a std from 300 draws has a relative sd of 1 / sqrt(2 * 299): 4 sd (were rtol 0.2, atol 0.05)
+    np.testing.assert_allclose(res.tau_std[3:], mc[3:], rtol=4 / np.sqrt(2 * 299), atol=0)
 
 
 @pytest.mark.slow
@@ -136,7 +138,7 @@ def test_causal_plan_equals_offline_once_a_double_support_is_seen() -> None:
             continue
         assert set(sup.feet) == set(ref.feet), tk
         if sup.double and seen >= 1:
-            assert abs(sup.tau - ref.tau) < 1e-9
+            assert abs(sup.tau - ref.tau) < 1e-9  # the same times: round-off
             np.testing.assert_allclose(sup.trail_force, ref.trail_force, atol=1e-9)
             assert abs(sup.s_trail - ref.s_trail) < 1e-9
             assert abs(sup.s_lead - ref.s_lead) <= 0.04 * sup.tau
