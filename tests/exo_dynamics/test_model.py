@@ -24,13 +24,14 @@ def test_segment_parameters_follow_the_table(table):
     s = make_subject(MASS, HEIGHT, table)
     fr = TABLES[table]
     for name, seg in s.segments.items():
-        f = fr[name]
+        f = fr[name]  # the table's products, computed another way: round-off (1e-12)
         assert seg.mass == pytest.approx(f.mass * MASS, rel=1e-12)
         assert seg.length == pytest.approx(f.length * HEIGHT, rel=1e-12)
         assert seg.com == pytest.approx(f.com * seg.length, rel=1e-12)
         assert seg.inertia == pytest.approx(seg.mass * (f.gyration * seg.length) ** 2, rel=1e-12)
     # Both tables partition the whole body (HAT + two legs).
-    assert s.total_mass == pytest.approx(MASS, rel=1e-9)
+    # the fractions sum to 1: round-off (was 1e-9)
+    assert s.total_mass == pytest.approx(MASS, rel=1e-12)
 
 
 @pytest.mark.parametrize("table", sorted(TABLES))
@@ -38,7 +39,7 @@ def test_model_mass_com_and_inertias_match_the_table(table):
     s = make_subject(MASS, HEIGHT, table)
     b = build_biped(s)
     m = b.model
-    assert sum(i.mass for i in m.inertias) == pytest.approx(MASS, rel=1e-12)
+    assert sum(i.mass for i in m.inertias) == pytest.approx(MASS, rel=1e-12)  # round-off
     # Whole-body COM height at the zero pose from the table by hand: hip at 0, legs down.
     seg = s.segments
     th, sh, ft = seg["thigh"], seg["shank"], seg["foot"]
@@ -51,7 +52,7 @@ def test_model_mass_com_and_inertias_match_the_table(table):
         + 2 * ft.mass * (-th.length - sh.length + foot_com_z)
     ) / MASS
     x = 2 * ft.mass * foot_com_x / MASS
-    com = center_of_mass(b, np.zeros(m.nq))
+    com = center_of_mass(b, np.zeros(m.nq))  # by hand vs pinocchio: round-off
     assert com[2] == pytest.approx(z, abs=1e-12)
     assert com[0] == pytest.approx(x, abs=1e-12)
     # Each body's sagittal (about y) inertia at its COM is the table's m (k L)^2.
@@ -61,7 +62,7 @@ def test_model_mass_com_and_inertias_match_the_table(table):
         ("shank_r", "shank"),
         ("foot_l", "foot"),
     ):
-        jid = m.frames[m.getFrameId(body)].parentJoint
+        jid = m.frames[m.getFrameId(body)].parentJoint  # the values copied: round-off
         assert m.inertias[jid].inertia[1, 1] == pytest.approx(seg[name].inertia, rel=1e-12)
         assert m.inertias[jid].mass == pytest.approx(seg[name].mass, rel=1e-12)
 
@@ -116,7 +117,7 @@ def test_sign_conventions():
     # swing forward as with hip flexion, and thigh = pelvis_tilt + hip.
     a = _point(b, "toe_l", pelvis_tilt=0.2, hip_l=0.1)
     c = _point(b, "toe_l", hip_l=0.3)
-    np.testing.assert_allclose(a[[0, 2]], c[[0, 2]], atol=1e-12)
+    np.testing.assert_allclose(a[[0, 2]], c[[0, 2]], atol=1e-12)  # same rotation: round-off
     # shank = thigh - knee, foot = shank + ankle: these cancel to the zero pose's feet.
     d = _point(b, "toe_r", hip_r=0.4, knee_r=0.4, ankle_r=0.0)
     assert d[0] > zero_toe[0]  # shank vertical again, thigh still flexed: foot ahead
@@ -129,7 +130,7 @@ def test_user_urdf_file_loads_the_same_model(tmp_path):
     a, b = build_biped(s), load_biped(path)
     rng = np.random.default_rng(1)
     q, v, acc = (rng.normal(size=9) for _ in range(3))
-    np.testing.assert_allclose(
+    np.testing.assert_allclose(  # the URDF writes floats in full (repr): round-off
         pin.rnea(a.model, a.data, q, v, acc), pin.rnea(b.model, b.data, q, v, acc), atol=1e-12
     )
 

@@ -294,8 +294,10 @@ def test_plates_agree_and_uncertainty_covers(speed: float) -> None:
           + "\n       2-sigma coverage: " + ", ".join(f"{p} {v:.2f}" for p, v in cover.items())
           + f"\n       mean std N m: single {std[r['phases']['single']].mean():.1f}, "
           f"double {std[r['phases']['double']].mean():.1f}")
-    assert cover["single"] > 0.9
-    assert cover["double"] > 0.9
+    # a calibrated std's 2-sigma band covers 95.4 % of a Gaussian error, less only if the std
+    # is overconfident (were > 0.9)
+    assert cover["single"] >= 0.95
+    assert cover["double"] >= 0.95
     # a swing leg's torques need no ground reaction: only frames with a wrong contact plan
     # differ (measured below 0.0005 N m/kg; a load on the swinging foot gives > 0.1)
     assert agree["swing"] < 0.01
@@ -445,6 +447,7 @@ def test_model_error_levers_are_the_inverse_dynamics_sensitivities() -> None:
         std = wt.model_error_std(biped, q[None], [{"foot_r": load}], errors[name])[0]
         for j in ("hip_r", "knee_r", "ankle_r"):
             i = COORDINATES.index(j)
+            # the torques are linear in the load: round-off
             assert std[i] == pytest.approx(abs(tau(moved)[i] - base[i]), rel=1e-6, abs=1e-9), (
                 name, j)
         assert np.all(std[[COORDINATES.index(j) for j in ("hip_l", "knee_l", "ankle_l")]]
