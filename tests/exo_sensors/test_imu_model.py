@@ -34,7 +34,7 @@ def _stack(p):
 
 def test_jacobians_match_finite_differences(model):
     """Pinocchio's derivatives (plus the cross-product and gravity terms) give the exact
-    Jacobians of gyro, specific force and up vector: central differences agree to 1e-7.
+    Jacobians of gyro, specific force and up vector: central differences agree to 1e-8.
     """
     rng = np.random.default_rng(0)
     x = [rng.normal(size=9) * 0.5 for _ in range(3)]
@@ -54,7 +54,9 @@ def test_jacobians_match_finite_differences(model):
             hi[k][j] += eps
             lo[k][j] -= eps
             num[:, j] = (_stack(model.evaluate(*hi)) - _stack(model.evaluate(*lo))) / (2 * eps)
-        assert np.abs(analytic[k] - num).max() < 1e-7
+        # difference round-off: a few ulp of |f| <= 10.4 over eps, 2.2e-16 * 10.4 / 1e-6 = 2e-9
+        # each (the h^2 truncation is ~1e-12); was 1e-7
+        assert np.abs(analytic[k] - num).max() < 1e-8
 
 
 def test_standing_still_reads_gravity_up(biped, model):
@@ -62,10 +64,10 @@ def test_standing_still_reads_gravity_up(biped, model):
     expressed in each sensor's axes (lateral mounts: sensor z outward, so up is +-y).
     """
     p = model.measure(np.zeros(9), np.zeros(9), np.zeros(9))
-    assert np.allclose(p.gyro, 0.0)
+    assert np.allclose(p.gyro, 0.0, rtol=0, atol=1e-12)  # round-off
     for i, seg in enumerate(model.segments):
         up_sensor = default_mounts(biped, [seg])[seg].rotation.T @ [0, 0, 9.81]
-        assert np.allclose(p.accel[i], up_sensor)
+        assert np.allclose(p.accel[i], up_sensor, rtol=0, atol=1e-12)  # round-off
 
 
 def test_sagittal_helpers_invert_the_model(biped, model):
@@ -81,9 +83,11 @@ def test_sagittal_helpers_invert_the_model(biped, model):
     angles = {
         s: sagittal_inclination(mounts[s], still.accel[i]) for i, s in enumerate(model.segments)
     }
-    assert np.allclose(coordinates_from_segments(angles)[2:], q[2:])
+    # exact: round-off
+    assert np.allclose(coordinates_from_segments(angles)[2:], q[2:], rtol=0, atol=1e-12)
     rates = {s: sagittal_rate(mounts[s], p.gyro[i]) for i, s in enumerate(model.segments)}
-    assert np.allclose(coordinates_from_segments(rates)[2:], qd[2:])
+    # exact: round-off
+    assert np.allclose(coordinates_from_segments(rates)[2:], qd[2:], rtol=0, atol=1e-12)
     q[1] = ground_height(biped, q)
     assert ground_height(biped, q) == pytest.approx(q[1])
 
@@ -98,8 +102,8 @@ def test_mount_config_is_validated():
         Mount.from_config("pelvis", {"position": [0, 0]})
     m = Mount.from_config("foot_l", {"position": [0.06, 0.04, -0.03], "rpy": [-1.2, 0.1, 0.3]})
     again = Mount.from_config("foot_l", m.to_config())
-    assert np.allclose(again.rotation, m.rotation)
-    assert np.allclose(again.position, m.position)
+    assert np.allclose(again.rotation, m.rotation, rtol=0, atol=1e-12)  # round-off
+    assert np.allclose(again.position, m.position, rtol=0, atol=1e-12)  # round-off
 
 
 def test_model_agrees_with_the_finite_difference_oracle(biped, model):
