@@ -61,16 +61,17 @@ def test_truth_statistics_and_cycles(walk):
         lag = start - want  # the synthetic load ramps up from 0: found a few ms late
         assert np.all((lag >= 0) & (lag < 0.01)), js.joint
         assert np.ptp(lag) < 1e-3, js.joint
-        assert np.diff(start) == pytest.approx(STRIDE, abs=2.5e-3)
+        # start = stride multiple + lag, lag spread < 1e-3 (above); was 2.5e-3
+        assert np.diff(start) == pytest.approx(STRIDE, abs=1e-3)
     for i, j in enumerate(JOINTS):
         js = res.joint(j)
         assert js.whole.peak_torque == pytest.approx(np.abs(tau[:, i]).max(), rel=1e-12)
         rms = np.sqrt(np.trapezoid(tau[:, i] ** 2, t) / (t[-1] - t[0]))
-        assert js.whole.rms_torque == pytest.approx(rms, rel=1e-9)
+        assert js.whole.rms_torque == pytest.approx(rms, rel=1e-9)  # same trapezoid: round-off
         assert js.whole.peak_speed == pytest.approx(np.abs(qd[:, i]).max(), rel=1e-12)
         assert js.cycle_sd.positive_work < 0.02 * js.cycle_mean.positive_work, j
         assert js.cycle_sd.peak_torque < 0.02 * js.cycle_mean.peak_torque, j
-        assert js.cycle_mean.duration == pytest.approx(STRIDE, abs=2.5e-3)
+        assert js.cycle_mean.duration == pytest.approx(STRIDE, abs=1e-3)  # as np.diff(start)
     assert "accelerations from /truth/joint_state_estimate" in notes
 
 
