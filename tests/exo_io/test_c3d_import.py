@@ -108,10 +108,12 @@ def _read(bag: Path, cfg_path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray
 
 def _check(bag: Path, f: np.ndarray, cop: np.ndarray, free: np.ndarray) -> None:
     got_f, got_cop, got_m = _read(bag, Path(str(bag) + ".yaml"))
-    np.testing.assert_allclose(got_f, f, atol=1e-6 * 1000)
-    np.testing.assert_allclose(got_cop, cop, atol=1e-6)
+    # float32 channels: 2^-24 relative, 6e-5 N near 1000 N, 3e-5 N m near 500 N m; a COP
+    # 1e-7 m (were 1e-3 N, 1e-6 m, 1e-3 N m)
+    np.testing.assert_allclose(got_f, f, atol=1e-4)
+    np.testing.assert_allclose(got_cop, cop, atol=1e-7)
     moment = np.cross(cop, f) + np.column_stack([0 * free, 0 * free, free])
-    np.testing.assert_allclose(got_m, moment, atol=1e-6 * 1000)
+    np.testing.assert_allclose(got_m, moment, atol=1e-4)
 
 
 def _import(tmp_path: Path, name: str, **kw: object) -> Path:
@@ -133,8 +135,8 @@ def test_type2_hand_computed(tmp_path: Path) -> None:
               np.repeat(chans[:, None], 20, axis=1), ["N"] * 3 + ["Nmm"] * 3)
     bag = _import(tmp_path, "hand")
     got_f, got_cop, _ = _read(bag, Path(str(bag) + ".yaml"))
-    np.testing.assert_allclose(got_f, [[0, 0, 700.0]] * 20, atol=1e-4)
-    np.testing.assert_allclose(got_cop, [[0.4, 0.25, 0.0]] * 20, atol=1e-9)
+    np.testing.assert_allclose(got_f, [[0, 0, 700.0]] * 20, atol=1e-4)  # float32: 4e-5 N at 700
+    np.testing.assert_allclose(got_cop, [[0.4, 0.25, 0.0]] * 20, atol=1e-9)  # exact in float32
     cfg = load_config(Path(str(bag) + ".yaml"))
     np.testing.assert_allclose(cfg.plates["fp1"].position, CENTRE * MM)
     np.testing.assert_allclose(cfg.plates["fp1"].rotation, np.eye(3), atol=1e-12)
@@ -275,8 +277,9 @@ def test_analog_scale_is_honoured(tmp_path: Path) -> None:
     path.write_bytes(raw[:data_start].replace(old * 6, new * 6) + raw[data_start:])
     bag = _import(tmp_path, "sc")
     got_f, got_cop, _ = _read(bag, Path(str(bag) + ".yaml"))
-    np.testing.assert_allclose(got_f, [[0, 0, 1400.0]] * 20, rtol=1e-6)
-    np.testing.assert_allclose(got_cop, [[0.4, 0.25, 0.0]] * 20, atol=1e-7)
+    # float32 scale 0.74 (1e-8 off) times float32 channels: 4 ulp, 2.4e-7 (was 1e-6)
+    np.testing.assert_allclose(got_f, [[0, 0, 1400.0]] * 20, rtol=2.4e-7)
+    np.testing.assert_allclose(got_cop, [[0.4, 0.25, 0.0]] * 20, atol=1e-7)  # float32 of 0.4 m
 
 
 @pytest.mark.slow
