@@ -96,7 +96,7 @@ def test_exported_subject01_moments_match_opensims_own_file(tmp_path):
         a = mine[win, labels.index(col)]
         b = ref[win, ref_labels.index(col)]
         rms = float(np.sqrt(np.mean((a - b) ** 2)))
-        assert rms < 3.0, (col, rms)
+        assert rms < 3.0, (col, rms)  # under SOURCE.md's 3.5 N m planar-vs-3D (not derived)
 
 
 @pytest.fixture(scope="module")
@@ -111,7 +111,7 @@ def test_ground_reactions_are_the_plate_loads_in_opensim_axes(processed, tmp_pat
     assert main(["export", str(d / "out"), "--sto", str(tmp_path)]) == 0
     _, _keys, labels, data = read_storage(tmp_path / "ground_reactions.mot")
     t = np.array([e.t for e in res.estimates])
-    np.testing.assert_allclose(data[:, 0], t, atol=5e-9)
+    np.testing.assert_allclose(data[:, 0], t, atol=5e-9)  # written to 8 decimals
     for foot, pre in (("foot_r", "ground_"), ("foot_l", "1_ground_")):
         loaded = np.array([foot in ld for ld in res.loads])
         assert loaded.any()
@@ -120,15 +120,16 @@ def test_ground_reactions_are_the_plate_loads_in_opensim_axes(processed, tmp_pat
         cop = np.array([ld[foot].cop for ld in res.loads if foot in ld])
         col = {k: data[:, labels.index(pre + k)] for k in (
             "force_vx", "force_vy", "force_vz", "force_px", "force_py", "force_pz")}
-        # OpenSim ground: X forward, Y up, Z right (= -y of REP-103).
+        # OpenSim ground: X forward, Y up, Z right (= -y of REP-103); 8 decimals (5e-9).
         np.testing.assert_allclose(col["force_vx"], force[:, 0], atol=5.1e-9)
         np.testing.assert_allclose(col["force_vy"], force[:, 2], atol=5.1e-9)
         np.testing.assert_allclose(col["force_vz"], -force[:, 1], atol=5.1e-9)
         # The plates' centre of pressure (exo_dynamics.contact, from the plate frame) on the
-        # floor: the export recomputes it from the world-origin wrench.
-        np.testing.assert_allclose(col["force_px"][loaded], cop[:, 0], atol=1e-7)
-        np.testing.assert_allclose(col["force_py"][loaded], cop[:, 2], atol=1e-7)
-        np.testing.assert_allclose(col["force_pz"][loaded], -cop[:, 1], atol=1e-7)
+        # floor: the export recomputes it from the world-origin wrench, written to 8 decimals
+        # (5e-9; the recomputation adds round-off only); were 1e-7
+        np.testing.assert_allclose(col["force_px"][loaded], cop[:, 0], atol=5.1e-9)
+        np.testing.assert_allclose(col["force_py"][loaded], cop[:, 2], atol=5.1e-9)
+        np.testing.assert_allclose(col["force_pz"][loaded], -cop[:, 1], atol=5.1e-9)
     xml = (tmp_path / "external_loads.xml").read_text()
     assert xml.count("<ExternalForce") == len(FEET)
     assert "ground_reactions.mot" in xml
