@@ -103,6 +103,7 @@ def test_subject_from_osim_matches_the_planar_mapping() -> None:
     lumbar = 0.1
     ours = osim_subject(read_osim(DATA / "subject01.osim"), lumbar)
     ref = planar_mapping(read_osim_planar(DATA / "subject01.osim"), lumbar)
+    # two parsers of the same numbers: round-off (1e-12 / 1e-9 below)
     assert ours.tilt_offset == pytest.approx(ref.tilt_offset, abs=1e-12)
     assert ours.thigh_offset == pytest.approx(ref.thigh_offset, abs=1e-12)
     for name, seg in ref.subject.segments.items():
@@ -115,7 +116,7 @@ def test_subject_from_osim_matches_the_planar_mapping() -> None:
     assert thigh.com_x == pytest.approx(femur_com_y * math.sin(-ref.thigh_offset), rel=1e-9)
     assert ours.subject.foot == ref.subject.foot
     assert ours.subject.hip_separation == pytest.approx(ref.subject.hip_separation)
-    assert ours.subject.total_mass == pytest.approx(MASS, abs=1e-3)
+    assert ours.subject.total_mass == pytest.approx(MASS, abs=1e-3)  # as test_opensim_subject01
     # The knee path is zero at OpenSim's knee_angle = 0 (project knee = thigh_offset).
     assert ours.subject.knee_path is not None
     assert ours.subject.knee_path.offset(ours.thigh_offset) == pytest.approx((0, 0), abs=1e-12)
@@ -272,7 +273,7 @@ def test_export_with_the_model_gives_back_the_ik_coordinates() -> None:
                     ("knee_r", "knee_angle_r"), ("ankle_l", "ankle_angle_l"),
                     ("knee_l", "knee_angle_l")):
         np.testing.assert_allclose(back[:, COORDINATES.index(c)], ik[name], rtol=0,
-                                   atol=1e-10, err_msg=c)
+                                   atol=1e-10, err_msg=c)  # a round trip: round-off
     tau = np.ones_like(q)
     np.testing.assert_array_equal(model_forces(tau, q, os_)[:, COORDINATES.index("knee_r")],
                                   -np.ones(q.shape[0]))

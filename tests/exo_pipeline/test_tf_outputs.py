@@ -75,8 +75,8 @@ def test_tf_poses_are_the_planar_chain(processed):
     links = {link.get("name") for link in ET.fromstring(cfg.biped().urdf).iter("link")}
     for k in range(0, res.frames, 7):
         m = tf[k]
-        assert m.stamp == pytest.approx(res.estimates[k].t, abs=1e-9)
-        poses = {"world": (np.zeros(3), np.eye(3))}
+        assert m.stamp == pytest.approx(res.estimates[k].t, abs=1e-9)  # ns stamps
+        poses = {"world": (np.zeros(3), np.eye(3))}  # poses below: round-off (1e-12, 1e-9)
         pending = list(m.msg.transforms)
         while pending:  # compose parent -> child transforms into world poses
             tr = pending.pop(0)
@@ -105,7 +105,7 @@ def test_foot_wrenches_about_the_cop_and_world_origin(processed):
     markers = list(read_bag(d / "out", ["/exo/ground_reaction/markers"]))
     assert len(markers) == res.frames
     for i, foot in enumerate(("foot_r", "foot_l")):
-        for k in range(0, res.frames, 5):  # arrows from the COP, 1 mm per newton
+        for k in range(0, res.frames, 5):  # arrows from the COP, 1 mm per N (1e-9: round-off)
             ld = res.loads[k].get(foot)
             m = markers[k].msg.markers[i]
             assert m.header.frame_id == "world"
@@ -131,7 +131,7 @@ def test_foot_wrenches_about_the_cop_and_world_origin(processed):
                                            w.wrench.torque.z], m)
             np.testing.assert_array_equal([c.wrench.force.x, c.wrench.force.y,
                                            c.wrench.force.z], f)
-            if ld is not None:  # about the centre of pressure only a free (vertical) moment
+            if ld is not None:  # about the COP only a free (vertical) moment; 1e-9: round-off
                 free = m - np.cross(ld.cop, f)
                 np.testing.assert_allclose([c.wrench.torque.x, c.wrench.torque.y,
                                             c.wrench.torque.z], free, atol=1e-9)
@@ -211,6 +211,6 @@ def test_transforms_compose_to_pinocchios_placements_on_a_skewed_urdf(processed)
         poses = _compose(chain.pairs, *link_transforms(chain, q))
         pin.framesForwardKinematics(biped.model, biped.data, q)
         for link in {c for _, c in chain.pairs}:
-            m = biped.data.oMf[biped.model.getFrameId(link, pin.BODY)]
+            m = biped.data.oMf[biped.model.getFrameId(link, pin.BODY)]  # 1e-12: round-off
             np.testing.assert_allclose(poses[link][0], m.translation, atol=1e-12, err_msg=link)
             np.testing.assert_allclose(poses[link][1], m.rotation, atol=1e-12, err_msg=link)
