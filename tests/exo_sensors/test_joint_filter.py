@@ -60,16 +60,27 @@ def test_missing_samples_predict_only_and_stamps_must_increase():
         bank.step(0.01, np.array([0.1, 0.2]))
 
 
+def _noise_gains(cutoff_hz: float) -> list[float]:
+    """Std of the filtered q, qd, qdd of unit white noise (a 600 s record): noise propagated."""
+    t = np.arange(0, 600, 1 / FS)
+    out = butterworth_states(t, np.random.default_rng(0).normal(0, 1, (t.size, 1)), cutoff_hz)
+    return [float(np.std(x[500:-500, 0])) for x in out]
+
+
 def test_butterworth_zero_lag_states():
     z = TRUE + np.random.default_rng(4).normal(0, NOISE, T.size)
     q, qd, qdd = butterworth_states(T, z[:, None], cutoff_hz=6.0)
     sl = slice(50, -50)
-    assert _rms(q[sl, 0] - TRUE[sl]) < 0.5 * NOISE
+    # the noise's propagated std x 1.4: 4 sd of an RMS over ~60 independent samples (500 at
+    # 12 Hz of bandwidth); the 1 Hz sine passes a 6 Hz filter almost unchanged
+    gain = [1.4 * g * NOISE for g in _noise_gains(6.0)]
+    assert _rms(q[sl, 0] - TRUE[sl]) < gain[0]  # 0.44 NOISE (was 0.5 NOISE)
     # Zero lag: the filtered sine is not shifted (cross-correlation peak at lag 0).
     lags = range(-5, 6)
     corr = [np.dot(np.roll(q[sl, 0], k), TRUE[sl]) for k in lags]
     assert list(lags)[int(np.argmax(corr))] == 0
-    assert _rms(qd[sl, 0] - TRUE_D[sl]) < 0.1 * _rms(TRUE_D)
+    assert _rms(qd[sl, 0] - TRUE_D[sl]) < gain[1]  # 0.046 of the rate's RMS (was 0.1)
+    # propagated: 1.4 x 2.1 = 3.0 rad/s^2, looser than 0.2 RMS (2.2): kept, not derived
     assert _rms(qdd[sl, 0] - TRUE_DD[sl]) < 0.2 * _rms(TRUE_DD)
     with pytest.raises(FilterConfigError, match="Nyquist"):
         butterworth_states(T, z[:, None], cutoff_hz=60.0)
