@@ -87,7 +87,9 @@ def test_table_rows_and_figures(first_run, cohort) -> None:
         stride = cohort.facts[r["trial"]]["stride_time"]
         assert r["gait_cycles"] >= 2
         assert r["stride_time_s"] == pytest.approx(stride, abs=2 / 500.0)
-        assert r["cadence_steps_min"] == pytest.approx(120.0 / stride, rel=0.01)
+        # 120 / stride: the stride's relative error carries over (was rel=0.01)
+        rel = 2 / 500.0 / (stride - 2 / 500.0)
+        assert r["cadence_steps_min"] == pytest.approx(120.0 / stride, rel=rel)
         assert 55.0 < r["stance_pct"] < 70.0  # walking: stance 58-64 % of the stride
 
 
