@@ -34,7 +34,7 @@ from exo_io.osim_subject import OsimError, osim_subject, read_osim
 
 ROOT = Path(__file__).resolve().parents[2]
 
-REL = 1e-8
+REL = 1e-8  # the config keeps 9 decimals: 5e-10, about 1e-9 of a 0.4 m length
 ZERO = '<Constant name="function"><value>0</value></Constant>'
 LIN = '<LinearFunction name="function"><coefficients> 1 0</coefficients></LinearFunction>'
 
