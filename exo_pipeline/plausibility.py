@@ -31,6 +31,39 @@ MAX_RATE = 30.0
 walking below 8); a faster estimate is a unit (deg/s as rad/s) or stamp error."""
 
 
+MAX_GYRO = 40.0
+"""rad/s: above the largest common MEMS range (2000 deg/s = 34.9 rad/s, where a sensor
+saturates); no body segment turns that fast (a shank swings at 6-8 rad/s walking, near 20 in
+a kick): a faster reading is deg/s given as rad/s."""
+MAX_ACCEL = 20.0 * GRAVITY
+"""m/s^2: above the largest common accelerometer range (16 g, where a sensor saturates);
+heel-strike transients on the shank reach 5-10 g. A larger reading is a unit or scale error."""
+MIN_MEAN_ACCEL = 0.5 * GRAVITY
+"""m/s^2: a body-worn accelerometer's readings average about 1 g (gravity) over a trial; a
+mean below half of it is a reading in g, not m/s^2."""
+
+
+def imu_outside(gyro: np.ndarray | None, accel: np.ndarray | None) -> str | None:
+    """Why one IMU sample cannot be right (``MAX_GYRO``, ``MAX_ACCEL``), or None."""
+    if gyro is not None and float(np.linalg.norm(gyro)) > MAX_GYRO:
+        return (f"angular velocity above {MAX_GYRO:g} rad/s: deg/s given as rad/s "
+                "(kinematics.implausible)")
+    if accel is not None and float(np.linalg.norm(accel)) > MAX_ACCEL:
+        return (f"acceleration above {MAX_ACCEL:.0f} m/s^2 (20 g): wrong units or scale "
+                "(kinematics.implausible)")
+    return None
+
+
+def accel_unit_warning(topic: str, norms: np.ndarray) -> str | None:
+    """A warning when a sensor's accelerations (norms, m/s^2) average below
+    ``MIN_MEAN_ACCEL``, or None.
+    """
+    if norms.size and float(np.mean(norms)) < MIN_MEAN_ACCEL:
+        return (f"{topic}: accelerations average {float(np.mean(norms)):.2f} m/s^2, not about "
+                f"{GRAVITY:.2f}: given in g instead of m/s^2?")
+    return None
+
+
 def plate_warnings(plates: Mapping[str, object], mass: float) -> list[str]:
     """Warnings for plate buffers (``t``, ``w`` rows of force and moment) of a trial."""
     weight = mass * GRAVITY

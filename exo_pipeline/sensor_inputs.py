@@ -23,6 +23,7 @@ from exo_dynamics.anthropometry import Subject
 from exo_dynamics.model import Biped
 from exo_io.bagio import read_bag
 from exo_msgs_py import topics
+from exo_pipeline import plausibility
 from exo_pipeline.steps import InputStats, StampGuard
 from exo_sensors.accel_only import AccelOnlyEKF
 from exo_sensors.chain_ekf import ChainEKF, ChainFilterError, ChainSettings
@@ -129,6 +130,7 @@ class ImuCollector:
     segments: set[str] | None  # mounted segments (None: accept any known segment)
     guards: dict[str, StampGuard] = field(default_factory=dict)
     samples: list[tuple[float, str, ImuReading]] = field(default_factory=list)
+    reject_implausible: bool = False  # reject samples beyond plausibility's IMU ranges
 
     def add(self, topic: str, t: float, msg: Any) -> None:
         """Validate one Imu message (used or counted as rejected)."""
@@ -162,6 +164,12 @@ class ImuCollector:
         if gyro is None and accel is None:
             st.reject(topic, "neither angular velocity nor acceleration usable")
             return
+        outside = plausibility.imu_outside(gyro, accel)
+        if outside:
+            if self.reject_implausible:
+                st.reject(topic, outside)
+                return
+            st.notes[f"{topic}: {outside.replace('(kinematics.implausible)', '(used)')}"] += 1
         reason = self.guards.setdefault(topic, StampGuard()).check(t)
         if reason:
             st.reject(topic, reason)
@@ -337,7 +345,8 @@ class SensorInputs:
         mm = parse_markers(getattr(cfg, "markers", None))
         out = cls(source, stats, sc, mm)
         if source == "imu":
-            out.imu = ImuCollector(stats, set(sc.mounts) or None)
+            out.imu = ImuCollector(stats, set(sc.mounts) or None, reject_implausible=getattr(
+                cfg, "kinematics_implausible", "warn") == "reject")
         else:
             out.markers = MarkerCollector(stats, mm)
         return out
@@ -367,6 +376,12 @@ class SensorInputs:
                 self.stats.notes["sensors.imu: no mountings in config, defaults used"] += 1
             for _, readings in steps:
                 note_missing(self.stats, readings, mounts)
+            for seg in sorted({s for _, s, _ in self.imu.samples}):
+                norms = np.array([np.linalg.norm(r.accel) for _, s, r in self.imu.samples
+                                  if s == seg and r.accel is not None])
+                warn = plausibility.accel_unit_warning(topics.imu(seg), norms)
+                if warn:
+                    self.stats.notes[warn] += 1
             t = np.array([s[0] for s in steps])
             z = np.full((t.size, len(COORDINATES)), np.nan)
             return t, z, ImuTrial(steps, self.sensors, mounts)

@@ -142,7 +142,8 @@ class JointStateNode(ExoNode):
             self.get_logger().info(
                 f"sensors.smoother {sc.smoother!r} is offline-only; the live EKF stays causal"
             )
-        self.imus = ImuCollector(self.stats, set(sc.mounts) or None)
+        self.imus = ImuCollector(self.stats, set(sc.mounts) or None,
+                                 reject_implausible=self.cfg.kinematics_implausible == "reject")
         # the steps of offline's ImuCollector.steps, each fused once complete
         self.imu_steps = ImuSteps(sc.sync_tolerance, complete=len(mounts))
         self.monitor.expected = tuple(topics.imu(s) for s in mounts)

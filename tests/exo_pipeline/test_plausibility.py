@@ -156,3 +156,54 @@ def test_joint_input_bulk_and_per_sample_reject_alike() -> None:
     ts, _, _ = JointInput("/j", clean).parse_many(t, COORDINATES, pos)  # warn: all used
     assert ts.size == 200
     assert clean.n_rejected("/j") == 0
+
+
+def _imu_variant(out: Path, seg: str, gyro: float = 1.0, accel: float = 1.0,
+                 t0: float = 0.0, t1: float = 1e9) -> list:
+    """The IMU demo bag with one sensor's gyro and accelerations scaled from ``t0`` to
+    ``t1`` s; returns those samples' scaled (gyro, accel) norms.
+    """
+    import numpy as np
+
+    norms = []
+    with open_writer(out) as w:
+        for m in read_bag(ROOT / "bags" / "imu_walk_5kmh"):
+            if m.topic == topics.imu(seg) and t0 <= m.stamp < t1:
+                g, a = m.msg.angular_velocity, m.msg.linear_acceleration
+                g.x, g.y, g.z = g.x * gyro, g.y * gyro, g.z * gyro
+                a.x, a.y, a.z = a.x * accel, a.y * accel, a.z * accel
+                norms.append((float(np.linalg.norm([g.x, g.y, g.z])),
+                              float(np.linalg.norm([a.x, a.y, a.z]))))
+            w.write(m.topic, m.msgtype, m.stamp, m.msg, log_t=m.log_ns * 1e-9)
+    return norms
+
+
+@pytest.mark.slow
+def test_imu_samples_outside_their_ranges_warned_or_rejected(tmp_path: Path) -> None:
+    """A gyro in deg/s (x 57.3) for 1 s: each sample above 40 rad/s is noted and used, or
+    rejected with ``kinematics.implausible: reject``; a sensor reading in g is named.
+    """
+    import math
+
+    from exo_pipeline.plausibility import MAX_GYRO
+    from exo_sensors.imu_model import GRAVITY
+
+    norms = _imu_variant(tmp_path / "degs", "shank_r", gyro=math.degrees(1.0), t0=2.0, t1=3.0)
+    fast = sum(g > MAX_GYRO for g, _ in norms)  # counted from the bag itself
+    assert 0 < fast < len(norms)
+    cfg_path = ROOT / "config" / "imu_walk.yaml"
+    topic = topics.imu("shank_r")
+    warned = process_bag(tmp_path / "degs", load_config(cfg_path), None)
+    noted = [c for k, c in warned.stats.notes.items() if k.startswith(f"{topic}: angular")]
+    assert noted == [fast]
+    assert warned.stats.n_rejected(topic) == 0
+    raw = dict(read_yaml_mapping(cfg_path) or {})
+    raw["kinematics"] = {**raw.get("kinematics", {}), "implausible": "reject"}
+    rejected = process_bag(tmp_path / "degs", parse_config(raw), None)
+    assert rejected.stats.n_rejected(topic) == fast
+    assert rejected.stats.used[topic] + fast == rejected.stats.received[topic]
+    _imu_variant(tmp_path / "g", "foot_l", accel=1.0 / GRAVITY)
+    res = process_bag(tmp_path / "g", load_config(cfg_path), None)
+    named = [k for k in res.stats.notes if "given in g instead of m/s^2" in k]
+    assert len(named) == 1
+    assert topics.imu("foot_l") in named[0]
