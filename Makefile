@@ -15,7 +15,7 @@ demo: $(STAMP)
 	$(VENV)/bin/exo demo
 
 test: $(STAMP)
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q --durations=15
 	$(MAKE) --no-print-directory lint
 
 # Everyday tier (about a minute): the numerical core, bag I/O, config and the offline pipeline,

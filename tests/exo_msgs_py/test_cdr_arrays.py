@@ -94,12 +94,13 @@ def _mutate(raws: list[bytes], edits: list[tuple[int, int, int, int]]) -> list[b
             del r[pos % len(r):]  # truncate
         elif kind == 2:
             r += bytes([byte]) * (pos % 12)  # trailing bytes
-        else:
+        elif len(r) > 1:  # a record truncated to one byte has no flag left to flip
             r[1] = byte & 1  # endianness flag
     return [bytes(r) for r in out]
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow],
+          derandomize=True, database=None)  # the same examples every run; bench/fuzz.py varies
 @given(st.lists(st.tuples(st.integers(0, 3), st.integers(0, 39), st.integers(0, 400),
                           st.integers(0, 255)), min_size=1, max_size=6))
 @pytest.mark.slow
