@@ -45,21 +45,21 @@ mean below half of it is a reading in g, not m/s^2."""
 
 def imu_outside(gyro: np.ndarray | None, accel: np.ndarray | None) -> str | None:
     """Why one IMU sample cannot be right (``MAX_GYRO``, ``MAX_ACCEL``), or None."""
-    if gyro is not None and float(np.linalg.norm(gyro)) > MAX_GYRO:
+    if gyro is not None and float(gyro @ gyro) > MAX_GYRO**2:
         return (f"angular velocity above {MAX_GYRO:g} rad/s: deg/s given as rad/s "
                 "(kinematics.implausible)")
-    if accel is not None and float(np.linalg.norm(accel)) > MAX_ACCEL:
+    if accel is not None and float(accel @ accel) > MAX_ACCEL**2:
         return (f"acceleration above {MAX_ACCEL:.0f} m/s^2 (20 g): wrong units or scale "
                 "(kinematics.implausible)")
     return None
 
 
-def accel_unit_warning(topic: str, norms: np.ndarray) -> str | None:
-    """A warning when a sensor's accelerations (norms, m/s^2) average below
+def accel_unit_warning(topic: str, mean_norm: float) -> str | None:
+    """A warning when a sensor's accelerations average (``mean_norm``, m/s^2) below
     ``MIN_MEAN_ACCEL``, or None.
     """
-    if norms.size and float(np.mean(norms)) < MIN_MEAN_ACCEL:
-        return (f"{topic}: accelerations average {float(np.mean(norms)):.2f} m/s^2, not about "
+    if mean_norm < MIN_MEAN_ACCEL:
+        return (f"{topic}: accelerations average {mean_norm:.2f} m/s^2, not about "
                 f"{GRAVITY:.2f}: given in g instead of m/s^2?")
     return None
 

@@ -131,6 +131,7 @@ class ImuCollector:
     guards: dict[str, StampGuard] = field(default_factory=dict)
     samples: list[tuple[float, str, ImuReading]] = field(default_factory=list)
     reject_implausible: bool = False  # reject samples beyond plausibility's IMU ranges
+    accel_norms: dict[str, list[float]] = field(default_factory=dict)  # sum, count per segment
 
     def add(self, topic: str, t: float, msg: Any) -> None:
         """Validate one Imu message (used or counted as rejected)."""
@@ -176,6 +177,10 @@ class ImuCollector:
             return
         st.used[topic] += 1
         self.samples.append((t, seg, ImuReading(gyro, accel, quat)))
+        if accel is not None:
+            acc = self.accel_norms.setdefault(seg, [0.0, 0])
+            acc[0] += float(np.sqrt(accel @ accel))
+            acc[1] += 1
 
     def steps(self, tolerance: float) -> list[tuple[float, dict[str, ImuReading]]]:
         """Fusion steps of every sample in stamp order (:class:`ImuSteps`)."""
@@ -376,10 +381,8 @@ class SensorInputs:
                 self.stats.notes["sensors.imu: no mountings in config, defaults used"] += 1
             for _, readings in steps:
                 note_missing(self.stats, readings, mounts)
-            for seg in sorted({s for _, s, _ in self.imu.samples}):
-                norms = np.array([np.linalg.norm(r.accel) for _, s, r in self.imu.samples
-                                  if s == seg and r.accel is not None])
-                warn = plausibility.accel_unit_warning(topics.imu(seg), norms)
+            for seg, (total, count) in sorted(self.imu.accel_norms.items()):
+                warn = plausibility.accel_unit_warning(topics.imu(seg), total / count)
                 if warn:
                     self.stats.notes[warn] += 1
             t = np.array([s[0] for s in steps])

@@ -32,6 +32,7 @@ from exo_dynamics.inverse_dynamics import InverseDynamics, rnea_with_loads
 from exo_dynamics.model import FOOT_FRAMES, Biped, build_biped
 from exo_dynamics.urdf import subject_urdf
 from exo_io.opensim_tables import OpenSimError, Table, read_table
+from exo_io.sto_export import OPENSIM_COORDINATES
 from exo_pipeline import wearable_torques
 from exo_sensors.joint_filter import butterworth_states
 
@@ -43,14 +44,9 @@ BODY_HEIGHT = 1.803  # m
 OSIM_TO_WORLD = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
 GRF_PREFIX = {"foot_r": "ground_", "foot_l": "1_ground_"}  # subject01_walk_grf.xml
 PLATE_OF_FOOT = {"foot_r": "opensim_r", "foot_l": "opensim_l"}
-JOINT_COLUMNS = {  # project joint -> (OpenSim ID column, sign to the project's convention)
-    "hip_r": ("hip_flexion_r_moment", 1.0),
-    "knee_r": ("knee_angle_r_moment", -1.0),
-    "ankle_r": ("ankle_angle_r_moment", 1.0),
-    "hip_l": ("hip_flexion_l_moment", 1.0),
-    "knee_l": ("knee_angle_l_moment", -1.0),
-    "ankle_l": ("ankle_angle_l_moment", 1.0),
-}
+# project joint -> (OpenSim ID column, sign to the project's convention), from the export's map
+JOINT_COLUMNS = {j: (f"{OPENSIM_COORDINATES[j][0]}_moment", OPENSIM_COORDINATES[j][1])
+                 for j in names.JOINTS}
 RIGHT_STANCE = (0.618, 1.410)  # s, SOURCE.md gait events (vertical force > 20 N)
 WINDOW = (0.5, 2.0)  # s, comparison window clear of the filter edges
 
