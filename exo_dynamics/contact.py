@@ -8,7 +8,7 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
-from scipy.spatial.transform import Rotation
+import pinocchio as pin
 
 from exo_core.errors import ConfigError
 
@@ -58,7 +58,7 @@ class Plate:
         threshold = float(cfg.get("threshold", 20.0))  # type: ignore[arg-type]
         if threshold < 0:
             raise PlateConfigError(f"plate {name!r}: threshold must be >= 0 N")
-        rot = Rotation.from_euler("xyz", rpy).as_matrix()
+        rot = pin.rpy.rpyToMatrix(*rpy)  # URDF rpy: Rz(yaw) Ry(pitch) Rx(roll)
         return cls(name, position, rot, float(cfg.get("surface", 0.0)), foot, threshold)  # type: ignore[arg-type]
 
     @cached_property

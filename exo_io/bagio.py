@@ -14,6 +14,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2.errors import ReaderError, WriterError
 
 from exo_core.errors import BagError
+from exo_io.mcap_records import append_records, fast_mcap
 from exo_msgs_py.cdr_arrays import Encoder, Records, TopicArrays, decode
 from exo_msgs_py.convert import fill_stamp, float_field, sec_to_ns, stamp_to_ns
 from exo_msgs_py.typestore import get_typestore
@@ -251,11 +252,34 @@ class BagWriter:
 
     def write_raw(self, topic: str, msgtype: str, log_ns: int, data: bytes) -> None:
         """Write one serialized message (bag time ``log_ns``)."""
+        self._writer.write(self._connection(topic, msgtype), log_ns, data)
+
+    def write_rows(
+        self, rows: Sequence[tuple[str, str, Sequence[bytes]]], log_ns: np.ndarray
+    ) -> None:
+        """Write frame ``k`` of every ``(topic, type, raws)`` of ``rows`` at bag time
+        ``log_ns[k]``, frame by frame and in the order of ``rows`` (as :meth:`write_raw`
+        called in that order; the mcap storage takes them in one pass).
+        """
+        stamps = np.asarray(log_ns, np.int64).tolist()
+        for topic, _, raws in rows:
+            if len(raws) != len(stamps):
+                raise ValueError(f"{topic}: {len(raws)} messages for {len(stamps)} stamps")
+        conns = [(self._connection(topic, msgtype), raws) for topic, msgtype, raws in rows]
+        storage = fast_mcap(self._writer)
+        if storage is not None:
+            append_records(self._writer, storage, conns, stamps)
+            return
+        for k, ns in enumerate(stamps):
+            for conn, raws in conns:
+                self._writer.write(conn, ns, raws[k])
+
+    def _connection(self, topic: str, msgtype: str) -> Any:
         conn = self._conns.get(topic)
         if conn is None:
             conn = self._writer.add_connection(topic, msgtype, typestore=self._ts)
             self._conns[topic] = conn
-        self._writer.write(conn, log_ns, data)
+        return conn
 
 
 def stamp_fields(t: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:

@@ -177,8 +177,7 @@ def write_gait(w: Any, g: GaitOutputs) -> None:
         )
         for k, raw in zip(rows, encoded, strict=True):
             raws[k] = raw
-    for log_ns, raw in zip(ns.tolist(), raws, strict=True):
-        w.write_raw(topics.GAIT_PHASE, GAIT_PHASE, log_ns, raw)
+    w.write_rows([(topics.GAIT_PHASE, GAIT_PHASE, raws)], ns)
 
 
 def _sts_fraction(b: dict[str, float], t: float) -> float:

@@ -360,10 +360,9 @@ def write_outputs(w: BagWriter, res: Result) -> None:
         n, **stamp, position=cols["q"][:, reorder], velocity=cols["qd"][:, reorder],
         effort=np.asarray(res.tau, np.float64)[:, reorder],
     )
-    for k, log_ns in enumerate(ns.tolist()):
-        w.write_raw(topics.JOINT_STATES, JOINT_STATE, log_ns, js[k])
-        w.write_raw(topics.JOINT_STATE_ESTIMATE, ESTIMATE, log_ns, je[k])
-        w.write_raw(topics.JOINT_TORQUES, JOINT_STATE, log_ns, jt[k])
+    w.write_rows([(topics.JOINT_STATES, JOINT_STATE, js),
+                  (topics.JOINT_STATE_ESTIMATE, ESTIMATE, je),
+                  (topics.JOINT_TORQUES, JOINT_STATE, jt)], ns)
 
 
 def check_csv_dir(directory: str | Path) -> None:

@@ -30,7 +30,6 @@ from typing import Any
 
 import numpy as np
 import pinocchio as pin
-from scipy.spatial.transform import Rotation
 
 from exo_core.names import FEET
 from exo_dynamics.model import Biped
@@ -112,11 +111,31 @@ def urdf_chain(biped: Biped) -> Chain:
     if roots != [WORLD]:  # a user's URDF rooted elsewhere: hang its root(s) under world
         rows = [((WORLD, r), 0, -1, np.zeros(3), np.zeros(3), np.array([1.0, 0, 0]))
                 for r in roots] + rows
-    rot = Rotation.from_euler("xyz", np.array([r[4] for r in rows]))  # URDF rpy: fixed axes
+    quat = rpy_quaternions(np.array([r[4] for r in rows]))
     axes = np.array([r[5] for r in rows])
     return Chain(tuple(r[0] for r in rows), np.array([r[1] for r in rows]),
-                 np.array([r[2] for r in rows]), np.array([r[3] for r in rows]), rot.as_quat(),
-                 axes, rot.apply(axes))
+                 np.array([r[2] for r in rows]), np.array([r[3] for r in rows]), quat,
+                 axes, _rotate(quat, axes))
+
+
+def rpy_quaternions(rpy: np.ndarray) -> np.ndarray:
+    """Unit quaternions x, y, z, w (K, 4) of URDF roll-pitch-yaw angles (K, 3): rotations
+    about the fixed x, then y, then z axes (``Rz(yaw) Ry(pitch) Rx(roll)``).
+    """
+    half = 0.5 * np.asarray(rpy, float)
+    c, s = np.cos(half), np.sin(half)
+    zero = np.zeros(len(half))
+    qx = np.stack([s[:, 0], zero, zero, c[:, 0]], axis=-1)
+    qy = np.stack([zero, s[:, 1], zero, c[:, 1]], axis=-1)
+    qz = np.stack([zero, zero, s[:, 2], c[:, 2]], axis=-1)
+    return _multiply(qz, _multiply(qy, qx))
+
+
+def _rotate(quat: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Vectors ``v`` (K, 3) turned by unit quaternions ``quat`` (K, 4, x, y, z, w)."""
+    u, w = quat[:, :3], quat[:, 3:]
+    uv = np.cross(u, v)
+    return v + 2.0 * (w * uv + np.cross(u, uv))
 
 
 def _multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -337,7 +356,4 @@ def write_ros_tools(w: Any, res: Any, biped: Biped) -> None:
                             world_wrenches=getattr(res, "wearable", None) is None)
     ns = np.rint(np.array([e.t for e in res.estimates]) * 1e9).astype(np.int64)
     q = np.array([biped.to_pin(e.q) for e in res.estimates])
-    topics = records.frames(ns, q, foot_loads(res))
-    for k, log_ns in enumerate(ns.tolist()):
-        for topic, msgtype, raws in topics:
-            w.write_raw(topic, msgtype, log_ns, raws[k])
+    w.write_rows(records.frames(ns, q, foot_loads(res)), ns)

@@ -12,8 +12,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.interpolate import make_interp_spline
-from scipy.signal import butter, filtfilt
 
 from exo_core.errors import ConfigError
 
@@ -283,6 +281,8 @@ def zero_lag_lowpass(t: np.ndarray, z: np.ndarray, cutoff_hz: float, order: int 
     fs = 1.0 / dt
     if cutoff_hz >= fs / 2:
         raise FilterConfigError(f"cut-off {cutoff_hz} Hz is above Nyquist ({fs / 2:.1f} Hz)")
+    from scipy.signal import butter, filtfilt  # lazy: scipy.signal is slow to import
+
     b, a = butter(order // 2, cutoff_hz / (fs / 2))
     zf = np.empty_like(z)
     for j in range(z.shape[1]):
@@ -312,6 +312,8 @@ def butterworth_states(
     good = np.all(np.isfinite(zf), axis=0)
     q, qd, qdd = (np.full_like(zf, np.nan) for _ in range(3))
     if good.any() and len(t) > 5:
+        from scipy.interpolate import make_interp_spline  # lazy, as scipy.signal above
+
         spline = make_interp_spline(t, zf[:, good], k=5)
         q[:, good] = spline(t)
         qd[:, good] = spline(t, 1)

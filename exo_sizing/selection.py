@@ -159,19 +159,22 @@ def candidate(motor: Motor, ratio: float, eta: float, rms: float, peak: float, s
     return Candidate(motor, ratio, eta, rms, peak, speed, margins)
 
 
-def choose(cands: Sequence[Candidate], peak_torque: float, settings: SizingSettings) -> Selection:
+def choose(cands: Sequence[Candidate], peak_torque: float, settings: SizingSettings,
+           total: int | None = None) -> Selection:
     """The selection among ``cands`` (catalogue order) of a joint whose peak ``|tau|`` is
-    ``peak_torque`` (see :func:`select_motor`).
+    ``peak_torque`` (see :func:`select_motor`); ``total``: the number of pairs searched
+    when ``cands`` holds only the one already picked from them.
     """
+    count = len(cands) if total is None else total
     if peak_torque <= settings.zero_torque:
         return Selection(None, None, NONE_REQUIRED, 0)
     order = {m.name: i for i, m in enumerate(settings.motors)}
     ok = [c for c in cands if c.feasible]
     if ok:
         best = min(ok, key=lambda c: (c.motor.mass, c.ratio, order[c.motor.name]))
-        return Selection(best, best, best.limiting_factor, len(cands))
+        return Selection(best, best, best.limiting_factor, count)
     closest = max(cands, key=lambda c: (c.worst_margin, -c.motor.mass, -c.ratio))
-    return Selection(None, closest, closest.limiting_factor, len(cands))
+    return Selection(None, closest, closest.limiting_factor, count)
 
 
 def select_motor(t: ArrayLike, tau: ArrayLike, qd: ArrayLike, qdd: ArrayLike,

@@ -16,11 +16,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from exo_sizing.catalogue import SizingError, SizingSettings
-from exo_sizing.selection import Arr, Selection, candidate, choose
+from exo_sizing.selection import Arr, Candidate, Selection, candidate, choose
 from exo_sizing.statistics import JointStats, empty_stats, interval_work
 
 
@@ -108,15 +109,35 @@ def select_chunks(chunks: Sequence[DemandChunk], settings: SizingSettings) -> li
         for m in settings.motors
         for ratio in (m.ratios or settings.ratios)
     ]
+    inf = np.inf
+    limits = np.array([[m.rated_torque, m.peak_torque, m.no_load_speed] for m, _, _ in pairs])
+    with np.errstate(divide="ignore", invalid="ignore"):  # _share of every pair and joint
+        margins = np.stack([np.where(rms > 0, limits[:, :1] / rms, inf),
+                            np.where(peak > 0, limits[:, 1:2] / peak, inf),
+                            np.where(speed > 0, limits[:, 2:] / speed, inf), env])  # (4, P, J)
+    worst = margins.min(axis=0)
     out = []
     for j in range(biggest.size):
-        cands = [
-            candidate(m, ratio, eta, float(rms[p, j]), float(peak[p, j]), float(speed[p, j]),
-                      float(env[p, j]))
-            for p, (m, ratio, eta) in enumerate(pairs)
-        ]
-        out.append(choose(cands, float(biggest[j]), settings))
+        pick = _pick(pairs, worst[:, j], settings)
+        def cand(p: int, j: int = j) -> Candidate:
+            m, ratio, eta = pairs[p]
+            return candidate(m, ratio, eta, float(rms[p, j]), float(peak[p, j]),
+                             float(speed[p, j]), float(env[p, j]))
+        out.append(choose([cand(pick)], float(biggest[j]), settings, total=len(pairs)))
     return out
+
+
+def _pick(pairs: Sequence[tuple[Any, float, float]], worst: Arr, settings: SizingSettings
+          ) -> int:
+    """The pair :func:`~exo_sizing.selection.choose` takes, from each pair's smallest
+    margin: the lightest feasible one, else the one with the largest smallest margin.
+    """
+    order = {m.name: i for i, m in enumerate(settings.motors)}
+    ok = [p for p in range(len(pairs)) if worst[p] >= 1.0]
+    if ok:
+        return min(ok, key=lambda p: (pairs[p][0].mass, pairs[p][1], order[pairs[p][0].name]))
+    return max(range(len(pairs)),
+               key=lambda p: (float(worst[p]), -pairs[p][0].mass, -pairs[p][1]))
 
 
 @dataclass(frozen=True)
@@ -142,6 +163,8 @@ def stats_chunk(t: Arr, tau: Arr, qd: Arr) -> StatsChunk:
     first, last = np.full((3, n_j), np.nan), np.full((3, n_j), np.nan)
     energy, pos, neg = np.zeros(n_j), np.zeros(n_j), np.zeros(n_j)
     peak, low = np.full((4, n_j), -np.inf), np.full(n_j, np.inf)
+    if t.size and np.isfinite(t).all() and np.isfinite(tau).all() and np.isfinite(qd).all():
+        return _stats_finite(t, tau, qd)
     for j in range(n_j):
         ok = np.isfinite(t) & np.isfinite(tau[:, j]) & np.isfinite(qd[:, j])
         ts, x, v = t[ok], tau[ok, j], qd[ok, j]
@@ -158,6 +181,25 @@ def stats_chunk(t: Arr, tau: Arr, qd: Arr) -> StatsChunk:
     return StatsChunk(first, last, energy, pos, neg, peak, low)
 
 
+def _stats_finite(t: Arr, tau: Arr, qd: Arr) -> StatsChunk:
+    """:func:`stats_chunk` of samples without NaN, every joint at once (rows of ``(J, n)``
+    copies, so each sum runs over one contiguous row as the per-joint loop's does).
+    """
+    x, v = np.ascontiguousarray(tau.T), np.ascontiguousarray(qd.T)
+    p, dt = x * v, np.diff(t)
+    sq = x**2
+    pos, neg = interval_work(p[:, :-1], p[:, 1:], dt)
+    ends = (np.vstack([np.full(x.shape[0], t[k]), x[:, k], v[:, k]]) for k in (0, -1))
+    first, last = next(ends), next(ends)
+    return StatsChunk(
+        first, last, np.sum(0.5 * (sq[:, 1:] + sq[:, :-1]) * dt, axis=1),
+        pos.sum(axis=1), neg.sum(axis=1),
+        np.vstack([np.abs(x).max(axis=1), np.abs(v).max(axis=1), np.abs(p).max(axis=1),
+                   p.max(axis=1)]),
+        p.min(axis=1),
+    )
+
+
 def whole_stats(chunks: Sequence[StatsChunk], t: Arr, tau: Arr, qd: Arr) -> list[JointStats]:
     """Per joint, ``joint_stats`` over the samples of consecutive ``chunks``; ``t`` (n,) and
     ``tau``/``qd`` (n, J) are those samples (for the percentiles), NaN included.
@@ -170,6 +212,7 @@ def whole_stats(chunks: Sequence[StatsChunk], t: Arr, tau: Arr, qd: Arr) -> list
     low = np.min([c.low for c in chunks], axis=0)
     # a chunk without finite samples of a joint adds zeros to its sums
     sums = {k: np.sum([getattr(c, k) for c in chunks], axis=0) for k in ("energy", "pos", "neg")}
+    ranks = _percentiles(t, tau, qd)
     out = []
     for j in range(first.shape[2]):
         k = np.flatnonzero(np.isfinite(first[:, 0, j]))  # chunks with finite samples
@@ -183,10 +226,13 @@ def whole_stats(chunks: Sequence[StatsChunk], t: Arr, tau: Arr, qd: Arr) -> list
         pos_w = float(sums["pos"][j] + lead_pos.sum())
         neg_w = float(sums["neg"][j] + lead_neg.sum())
         span = float(last[k[-1], 0, j] - first[k[0], 0, j])
-        x, v = np.abs(tau[:, j]), np.abs(qd[:, j])
-        ok = np.isfinite(t) & np.isfinite(x) & np.isfinite(v)
-        p95_t, p99_t = np.percentile(x[ok], [95, 99])
-        p95_v, p99_v = np.percentile(v[ok], [95, 99])
+        if ranks is not None:
+            p95_t, p99_t, p95_v, p99_v = ranks[:, j]
+        else:
+            x, v = np.abs(tau[:, j]), np.abs(qd[:, j])
+            ok = np.isfinite(t) & np.isfinite(x) & np.isfinite(v)
+            p95_t, p99_t = np.percentile(x[ok], [95, 99])
+            p95_v, p99_v = np.percentile(v[ok], [95, 99])
         rms = np.sqrt(energy / span) if span > 0 else abs(first[k[0], 1, j])
         out.append(JointStats(
             peak_torque=float(peak[0, j]),
@@ -206,6 +252,18 @@ def whole_stats(chunks: Sequence[StatsChunk], t: Arr, tau: Arr, qd: Arr) -> list
             duration=span,
         ))  # fmt: skip
     return out
+
+
+def _percentiles(t: Arr, tau: Arr, qd: Arr) -> Arr | None:
+    """Rows p95 and p99 of ``|tau|``, then of ``|qd|`` (4, J), in one pass over columns
+    without NaN; None when a sample is not finite (then each joint drops its own).
+    """
+    if not (np.isfinite(t).all() and np.isfinite(tau).all() and np.isfinite(qd).all()):
+        return None
+    both = np.abs(np.hstack([tau, qd]))
+    r = np.percentile(both, [95, 99], axis=0)  # (2, 2J)
+    n_j = tau.shape[1]
+    return np.vstack([r[:, :n_j], r[:, n_j:]])
 
 
 def merge_demand(a: DemandChunk, b: DemandChunk) -> DemandChunk:

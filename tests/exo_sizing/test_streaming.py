@@ -68,22 +68,27 @@ def _chunked(t, tau, qd, qdd, settings, bounds):
     return demand, stats
 
 
-def test_chunked_whole_stats_equal_joint_stats(settings):
+@pytest.mark.parametrize("nan", [True, False], ids=["nan", "finite"])
+def test_chunked_whole_stats_equal_joint_stats(settings, nan):
     """NaN samples (one joint without a finite sample in a whole chunk, one joint without
     any), random chunk bounds, leading chunks dropped: ``joint_stats`` of the samples left.
+    Without NaN, the chunks and percentiles take their all-joints-at-once path.
     """
     t, tau, qd, qdd = _walk(3000)
     bounds = [0, 1, 400, 401, 1000, 1700, 2999, 3000]
-    tau[400:1000, 2] = np.nan  # chunks 3 and 4 (400-1000) empty for joint 2
-    qd[::7, 4] = np.nan
-    tau[:, 5] = np.nan
+    if nan:
+        tau[400:1000, 2] = np.nan  # chunks 3 and 4 (400-1000) empty for joint 2
+        qd[::7, 4] = np.nan
+        tau[:, 5] = np.nan
+    else:
+        tau[np.isnan(tau)] = 0.5
     _, stats = _chunked(t, tau, qd, qdd, settings, bounds)
     for first in (0, 2, 3, 5):
         k = bounds[first]
         got = whole_stats(stats[first:], t[k:], tau[k:], qd[k:])
         for j in range(6):
             _same_stats(got[j], statistics.joint_stats(t[k:], tau[k:, j], qd[k:, j]))
-    assert got[5].duration == 0.0
+    assert (got[5].duration == 0.0) == nan
 
 
 @pytest.mark.parametrize("first", [0, 4])
