@@ -38,6 +38,7 @@ from exo_core.names import COORDINATES, JOINTS
 from exo_pipeline.gait_step import FOOT, GaitFrame, GaitStep, foot_fz  # noqa: F401
 from exo_sensors import gait_events as ge
 from exo_sizing.catalogue import SizingError, SizingSettings
+from exo_sizing.ranks import SortedColumns
 from exo_sizing.selection import SizingResult, size_actuators
 from exo_sizing.statistics import JointStats
 from exo_sizing.streaming import (
@@ -64,14 +65,51 @@ def _split(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 @dataclass
 class _Chunk:
-    """Frames of one chunk (``rows``: tau, qd, qdd of JOINTS) and their reductions (motor
-    demand, statistics).
+    """Frames ``i0`` to ``i1`` (exclusive, frame numbers since the start) of one chunk and
+    their reductions (motor demand, statistics).
     """
 
-    t: np.ndarray
-    rows: np.ndarray
+    i0: int
+    i1: int
     demand: DemandChunk
     stats: StatsChunk
+
+
+_ROW = 3 * len(JOINTS)
+
+
+@dataclass
+class _Frames:
+    """Every frame kept, appended in place: times and rows (tau, qd, qdd of ``JOINTS``);
+    frame ``i`` (numbered since the start) sits at ``i - base``. Growing or dropping frames
+    makes new arrays, so a view handed out earlier never changes.
+    """
+
+    t: np.ndarray = field(default_factory=lambda: np.empty(1024))
+    rows: np.ndarray = field(default_factory=lambda: np.empty((1024, _ROW)))
+    base: int = 0  # frame number of t[0]
+    end: int = 0  # frame number after the last
+
+    def append(self, t: float, row: np.ndarray) -> None:
+        """Add one frame."""
+        k = self.end - self.base
+        if k == self.t.size:
+            self.t = np.concatenate([self.t, np.empty(self.t.size)])
+            self.rows = np.concatenate([self.rows, np.empty(self.rows.shape)])
+        self.t[k] = t
+        self.rows[k] = row
+        self.end += 1
+
+    def view(self, i0: int, i1: int) -> tuple[np.ndarray, np.ndarray]:
+        """Times and rows of frames ``i0`` to ``i1`` (views)."""
+        return self.t[i0 - self.base : i1 - self.base], self.rows[i0 - self.base : i1 - self.base]
+
+    def drop(self, first: int) -> None:
+        """Forget the frames before ``first`` (copied out once half the space is unused)."""
+        if first - self.base > self.t.size // 2:
+            k = first - self.base
+            self.t, self.rows = self.t[k:].copy(), self.rows[k:].copy()
+            self.base = first
 
 
 @dataclass
@@ -79,23 +117,24 @@ class SizingStep:
     """Actuator sizing over the frames so far, after every completed right-leg stride.
 
     Frames are kept in chunks of about ``chunk`` s, closed at each sizing; each chunk's motor
-    demand and statistics are reduced once (:mod:`exo_sizing.streaming`) and
-    per-cycle statistics computed once, so a sizing costs little more than the percentiles
-    over the frames kept rather than a motor search over them. ``history``: seconds of
-    frames kept (bounded memory live), trimmed one whole chunk at a time, so the statistics
-    cover between ``history`` and ``history + chunk`` s; a bag shorter than that is sized
-    exactly as offline. With an infinite ``history`` (offline) the older chunks are merged
-    into one, so a sizing's cost stays bounded by the percentiles. Heel strikes come from the
-    plate detector with the sizing threshold
-    (``on = strike_threshold``, ``off`` half of it), unrefined.
+    demand and statistics are reduced once (:mod:`exo_sizing.streaming`), its values inserted
+    once into sorted columns for the percentiles (:mod:`exo_sizing.ranks`), and per-cycle
+    statistics computed once, so a sizing does not go over the frames kept again.
+    ``history``: seconds of frames kept (bounded memory live), trimmed one whole chunk at a
+    time, so the statistics cover between ``history`` and ``history + chunk`` s; a bag
+    shorter than that is sized exactly as offline. With an infinite ``history`` (offline)
+    the older chunks' reductions are merged into one. Heel strikes come from the plate
+    detector with the sizing threshold (``on = strike_threshold``, ``off`` half of it),
+    unrefined.
     """
 
     settings: SizingSettings
     history: float = 120.0
     chunk: float = 1.0
     chunks: deque[_Chunk] = field(default_factory=deque)
-    pending_t: list[float] = field(default_factory=list)
-    pending: list[np.ndarray] = field(default_factory=list)  # rows of the open chunk
+    kept: _Frames = field(default_factory=_Frames)
+    open_from: int = 0  # frame number of the open chunk's first frame
+    ranks: SortedColumns = field(default_factory=lambda: SortedColumns(2 * len(JOINTS)))
     strikes: dict[str, list[float]] = field(default_factory=lambda: {leg: [] for leg in ge.LEGS})
     detectors: dict[str, ge.PlateContactDetector] = field(default_factory=dict)
     cycle_cache: dict[tuple[int, float, float], JointStats] = field(default_factory=dict)
@@ -109,7 +148,14 @@ class SizingStep:
     @property
     def frames(self) -> int:
         """Frames kept."""
-        return len(self.pending_t) + sum(c.t.size for c in self.chunks)
+        return self.kept.end - (self.chunks[0].i0 if self.chunks else self.open_from)
+
+    @property
+    def kept_t(self) -> np.ndarray:
+        """Times of the frames in closed chunks."""
+        if not self.chunks:
+            return np.empty(0)
+        return self.kept.view(self.chunks[0].i0, self.chunks[-1].i1)[0]
 
     def step(
         self,
@@ -129,8 +175,7 @@ class SizingStep:
         self, t: float, row: np.ndarray, fz: Mapping[str, float]
     ) -> tuple[float, SizingResult] | None:
         """:meth:`step` with ``row`` = tau, qd, qdd of ``JOINTS`` (18 values)."""
-        self.pending_t.append(t)
-        self.pending.append(row)
+        self.kept.append(t, row)
         end = None
         for leg, det in self.detectors.items():
             f = fz[leg]
@@ -141,52 +186,58 @@ class SizingStep:
                     if leg == "right" and len(self.strikes[leg]) >= 2:
                         end = e.time
         if end is None:
-            if t - self.pending_t[0] >= self.chunk:
+            if t - self.kept.view(self.open_from, self.open_from + 1)[0][0] >= self.chunk:
                 self._close()
             return None
         return end, self.size(end)
 
     def _close(self) -> None:
-        """Close the open chunk (reduce its motor demand and statistics), then trim the
-        history.
+        """Close the open chunk (reduce its motor demand and statistics, sort its values
+        in), then trim the history.
         """
-        if not self.pending_t:
+        i0, i1 = self.open_from, self.kept.end
+        if i1 == i0:
             return
-        t = np.array(self.pending_t)
-        rows = np.array(self.pending).reshape(t.size, 3 * len(JOINTS))
+        t, rows = self.kept.view(i0, i1)
         prev = None
         if self.chunks:
-            last = self.chunks[-1]
-            prev = (float(last.t[-1]), *_split(last.rows[-1]))
+            pt, prow = self.kept.view(i0 - 1, i0)
+            prev = (float(pt[0]), *_split(prow[0]))
         tau, qd, qdd = _split(rows)
         demand = demand_chunk(t, tau, qd, qdd, self.settings, prev)
         stats = stats_chunk(t, tau, qd)
-        self.chunks.append(_Chunk(t, rows, demand, stats))
-        self.pending_t, self.pending = [], []
+        self.ranks.add(*_rank_values(t, tau, qd))
+        self.chunks.append(_Chunk(i0, i1, demand, stats))
+        self.open_from = i1
         if np.isinf(self.history) and len(self.chunks) > _KEEP:  # nothing is ever trimmed
             a, b = self.chunks.popleft(), self.chunks.popleft()
             self.chunks.appendleft(_Chunk(
-                np.concatenate([a.t, b.t]), np.concatenate([a.rows, b.rows]),
-                merge_demand(a.demand, b.demand), merge_stats(a.stats, b.stats),
+                a.i0, b.i1, merge_demand(a.demand, b.demand), merge_stats(a.stats, b.stats),
             ))  # fmt: skip
         trimmed = False
-        while len(self.chunks) > 1 and t[-1] - self.chunks[0].t[-1] > self.history:
-            self.chunks.popleft()
+        while len(self.chunks) > 1 and t[-1] - self._last_t(self.chunks[0]) > self.history:
+            old = self.chunks.popleft()
+            ot, orows = self.kept.view(old.i0, old.i1)
+            self.ranks.remove(*_rank_values(ot, *_split(orows)[:2]))
             trimmed = True
         if trimmed:
-            t0 = self.chunks[0].t[0]
+            self.kept.drop(self.chunks[0].i0)
+            t0 = float(self.kept.view(self.chunks[0].i0, self.chunks[0].i0 + 1)[0][0])
             self.cycle_cache = {k: v for k, v in self.cycle_cache.items() if k[1] >= t0}
             # the last strike stays: it starts the next stride
             self.strikes = {leg: [s for s in hs if s >= t0] or hs[-1:]
                             for leg, hs in self.strikes.items()}  # fmt: skip
+
+    def _last_t(self, c: _Chunk) -> float:
+        return float(self.kept.view(c.i1 - 1, c.i1)[0][0])
 
     def size(self, end: float | None = None) -> SizingResult:
         """Sizing of the frames kept and the heel strikes up to ``end`` (None: all)."""
         self._close()
         if not self.chunks:
             raise SizingError("no frames to size")
-        t = np.concatenate([c.t for c in self.chunks])
-        tau, qd, qdd = _split(np.concatenate([c.rows for c in self.chunks]))
+        t, rows = self.kept.view(self.chunks[0].i0, self.chunks[-1].i1)
+        tau, qd, qdd = _split(rows)
         events = None
         if self.loaded:
             lim = np.inf if end is None else end
@@ -196,12 +247,24 @@ class SizingStep:
             }
         self.published += 1
         picks = select_chunks([c.demand for c in self.chunks], self.settings)
-        whole = whole_stats([c.stats for c in self.chunks], t, tau, qd)
+        n = len(JOINTS)
+        pct = self.ranks.percentiles([95, 99])  # (2, 2J): |tau| columns, then |qd|
+        ranks = np.vstack([pct[:, :n], pct[:, n:]])
+        whole = whole_stats([c.stats for c in self.chunks], t, tau, qd, ranks=ranks)
         return size_actuators(
             t, tau, qd, qdd, JOINTS, self.settings, events,
             selections=dict(zip(JOINTS, picks, strict=True)), cycle_cache=self.cycle_cache,
             whole=whole,
         )  # fmt: skip
+
+
+def _rank_values(t: np.ndarray, tau: np.ndarray, qd: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """``|tau|`` and ``|qd|`` side by side (n, 2J), and which of them the percentiles use:
+    a joint's samples where the time, its torque and its speed are all finite.
+    """
+    ok = np.isfinite(t)[:, None] & np.isfinite(tau) & np.isfinite(qd)
+    return np.abs(np.hstack([tau, qd])), np.hstack([ok, ok])
 
 
 def replay_sizing(

@@ -200,9 +200,11 @@ def _stats_finite(t: Arr, tau: Arr, qd: Arr) -> StatsChunk:
     )
 
 
-def whole_stats(chunks: Sequence[StatsChunk], t: Arr, tau: Arr, qd: Arr) -> list[JointStats]:
+def whole_stats(chunks: Sequence[StatsChunk], t: Arr, tau: Arr, qd: Arr,
+                ranks: Arr | None = None) -> list[JointStats]:
     """Per joint, ``joint_stats`` over the samples of consecutive ``chunks``; ``t`` (n,) and
-    ``tau``/``qd`` (n, J) are those samples (for the percentiles), NaN included.
+    ``tau``/``qd`` (n, J) are those samples (for the percentiles), NaN included. ``ranks``
+    (4, J): their p95 and p99 of ``|tau|``, then of ``|qd|``, when already known.
     """
     if not chunks:
         raise SizingError("no samples for statistics")
@@ -212,7 +214,8 @@ def whole_stats(chunks: Sequence[StatsChunk], t: Arr, tau: Arr, qd: Arr) -> list
     low = np.min([c.low for c in chunks], axis=0)
     # a chunk without finite samples of a joint adds zeros to its sums
     sums = {k: np.sum([getattr(c, k) for c in chunks], axis=0) for k in ("energy", "pos", "neg")}
-    ranks = _percentiles(t, tau, qd)
+    if ranks is None:
+        ranks = _percentiles(t, tau, qd)
     out = []
     for j in range(first.shape[2]):
         k = np.flatnonzero(np.isfinite(first[:, 0, j]))  # chunks with finite samples

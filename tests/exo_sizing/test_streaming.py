@@ -151,7 +151,7 @@ def test_sizing_step_history_is_whole_chunks_and_matches_size_actuators(settings
             continue
         seen += 1
         end, res = done
-        kt = np.concatenate([c.t for c in step.chunks])
+        kt = step.kept_t
         assert kt[-1] == t
         if t > 6.0:
             assert 4.0 <= kt[-1] - kt[0] <= 5.0 + 1e-9
