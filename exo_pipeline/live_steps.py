@@ -39,8 +39,7 @@ from exo_pipeline.gait_step import FOOT, GaitFrame, GaitStep, foot_fz  # noqa: F
 from exo_sensors import gait_events as ge
 from exo_sizing.catalogue import SizingError, SizingSettings
 from exo_sizing.ranks import SortedColumns
-from exo_sizing.selection import SizingResult, size_actuators
-from exo_sizing.statistics import JointStats
+from exo_sizing.selection import CycleCache, SizingResult, size_actuators
 from exo_sizing.streaming import (
     DemandChunk,
     StatsChunk,
@@ -137,7 +136,7 @@ class SizingStep:
     ranks: SortedColumns = field(default_factory=lambda: SortedColumns(2 * len(JOINTS)))
     strikes: dict[str, list[float]] = field(default_factory=lambda: {leg: [] for leg in ge.LEGS})
     detectors: dict[str, ge.PlateContactDetector] = field(default_factory=dict)
-    cycle_cache: dict[tuple[int, float, float], JointStats] = field(default_factory=dict)
+    cycle_cache: CycleCache = field(default_factory=CycleCache)
     loaded: bool = False  # a foot was loaded above the threshold (else no events)
     published: int = 0
 
@@ -223,7 +222,8 @@ class SizingStep:
         if trimmed:
             self.kept.drop(self.chunks[0].i0)
             t0 = float(self.kept.view(self.chunks[0].i0, self.chunks[0].i0 + 1)[0][0])
-            self.cycle_cache = {k: v for k, v in self.cycle_cache.items() if k[1] >= t0}
+            for k in [k for k in self.cycle_cache if k[1] < t0]:
+                del self.cycle_cache[k]
             # the last strike stays: it starts the next stride
             self.strikes = {leg: [s for s in hs if s >= t0] or hs[-1:]
                             for leg, hs in self.strikes.items()}  # fmt: skip

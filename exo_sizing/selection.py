@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -16,6 +16,8 @@ from exo_sizing.statistics import (
     cycles_from_events,
     cycles_from_window,
     joint_stats,
+    mean_sd_rows,
+    stat_values,
     stats_mean_sd,
 )
 
@@ -305,18 +307,53 @@ def size_actuators(
     out = []
     for i, j in enumerate(joints):
         cycles = per_leg[leg_of(j)]
-        cache = {} if cycle_cache is None else cycle_cache
-        per = []
-        for a, b in cycles:
-            if (i, a, b) not in cache:
-                cache[i, a, b] = joint_stats(*_cut_many(t, tau[:, i], qd[:, i], a, b))
-            per.append(cache[i, a, b])
-        mean, sd = stats_mean_sd(per)
+        if isinstance(cycle_cache, CycleCache):
+            mean, sd = cycle_cache.mean_sd(i, cycles, t, tau[:, i], qd[:, i])
+        else:
+            cache = {} if cycle_cache is None else cycle_cache
+            per = []
+            for a, b in cycles:
+                if (i, a, b) not in cache:
+                    cache[i, a, b] = joint_stats(*_cut_many(t, tau[:, i], qd[:, i], a, b))
+                per.append(cache[i, a, b])
+            mean, sd = stats_mean_sd(per)
         sel = (selections or {}).get(j) or select_motor(t, tau[:, i], qd[:, i], qdd[:, i],
                                                          settings)
         w = whole[i] if whole is not None else joint_stats(t, tau[:, i], qd[:, i])
         out.append(JointSizing(j, w, mean, sd, cycles, sel))
     return SizingResult(out, how, settings, t, tau, qd, qdd)
+
+
+class CycleCache(dict[tuple[int, float, float], JointStats]):
+    """Per-cycle statistics kept between sizings of a growing record whose cycles are only
+    added at the end or dropped from the start (a stream's): besides each cycle's
+    statistics, per joint the rows of values of the cycles last asked for, so that a sizing
+    computes only the new cycles and their mean and SD without going over the old ones.
+    """
+
+    def __init__(self) -> None:
+        """An empty cache."""
+        super().__init__()
+        self.rows: dict[int, tuple[list[tuple[float, float]], np.ndarray]] = {}
+
+    def mean_sd(self, i: int, cycles: Sequence[tuple[float, float]], t: Arr, tau: Arr,
+                qd: Arr) -> tuple[JointStats, JointStats]:
+        """:func:`stats_mean_sd` of joint ``i``'s statistics over ``cycles``."""
+        old, values = self.rows.get(i, ([], np.empty((0, len(fields(JointStats))))))
+        keep = 0
+        if cycles and cycles[0] in old:
+            drop = old.index(cycles[0])  # cycles dropped from the start since
+            n = len(old) - drop
+            if n <= len(cycles) and cycles[n - 1] == old[-1]:
+                keep, values = n, values[drop:]
+        new = []
+        for a, b in cycles[keep:]:
+            if (i, a, b) not in self:
+                self[i, a, b] = joint_stats(*_cut_many(t, tau, qd, a, b))
+            new.append(stat_values(self[i, a, b]))
+        values = np.vstack([values[:keep], np.array(new)]) if new else values[:keep]
+        self.rows[i] = (list(cycles), values)
+        return mean_sd_rows(values)
 
 
 def _cut_many(t: Arr, tau: Arr, qd: Arr, a: float, b: float) -> tuple[Arr, Arr, Arr]:

@@ -41,7 +41,7 @@ def empty_stats() -> JointStats:
     return JointStats(**{f.name: float("nan") for f in fields(JointStats)} | {"duration": 0.0})
 
 
-_stat_values = operator.attrgetter(*(f.name for f in fields(JointStats)))  # JointStats -> tuple
+stat_values = operator.attrgetter(*(f.name for f in fields(JointStats)))  # JointStats -> tuple
 
 
 def _trapz(y: Arr, t: Arr) -> float:
@@ -121,11 +121,16 @@ def _stats(peak_tau: float, rms: float, peak_qd: float, peak_p: float, p_max: fl
 
 def stats_mean_sd(items: Sequence[JointStats]) -> tuple[JointStats, JointStats]:
     """Field-wise mean and (sample, ddof=1; 0 for one item) standard deviation."""
-    if not items:
+    return mean_sd_rows(np.array([stat_values(s) for s in items]).reshape(
+        len(items), len(fields(JointStats))))
+
+
+def mean_sd_rows(a: Arr) -> tuple[JointStats, JointStats]:
+    """:func:`stats_mean_sd` of statistics given as rows of their values (n, fields)."""
+    if not len(a):
         nan = [float("nan")] * len(fields(JointStats))
         return JointStats(*nan), JointStats(*nan)
-    a = np.array([_stat_values(s) for s in items])
-    sd = a.std(axis=0, ddof=1) if len(items) > 1 else np.zeros(a.shape[1])
+    sd = a.std(axis=0, ddof=1) if len(a) > 1 else np.zeros(a.shape[1])
     return JointStats(*a.mean(axis=0).tolist()), JointStats(*sd.tolist())
 
 
