@@ -304,17 +304,19 @@ def size_actuators(
             else:
                 per_leg[leg], used[leg] = [(float(t[0]), float(t[-1]))], "whole recording"
     how = segmentation or "; ".join(f"{leg} leg: {used[leg]}" for leg in ("right", "left"))
+    ordered = bool(np.all(np.diff(t) > 0))
     out = []
     for i, j in enumerate(joints):
         cycles = per_leg[leg_of(j)]
         if isinstance(cycle_cache, CycleCache):
-            mean, sd = cycle_cache.mean_sd(i, cycles, t, tau[:, i], qd[:, i])
+            mean, sd = cycle_cache.mean_sd(i, cycles, t, tau[:, i], qd[:, i], ordered)
         else:
             cache = {} if cycle_cache is None else cycle_cache
             per = []
             for a, b in cycles:
                 if (i, a, b) not in cache:
-                    cache[i, a, b] = joint_stats(*_cut_many(t, tau[:, i], qd[:, i], a, b))
+                    cache[i, a, b] = joint_stats(*_cut_many(t, tau[:, i], qd[:, i], a, b,
+                                                            ordered))
                 per.append(cache[i, a, b])
             mean, sd = stats_mean_sd(per)
         sel = (selections or {}).get(j) or select_motor(t, tau[:, i], qd[:, i], qdd[:, i],
@@ -337,8 +339,10 @@ class CycleCache(dict[tuple[int, float, float], JointStats]):
         self.rows: dict[int, tuple[list[tuple[float, float]], np.ndarray]] = {}
 
     def mean_sd(self, i: int, cycles: Sequence[tuple[float, float]], t: Arr, tau: Arr,
-                qd: Arr) -> tuple[JointStats, JointStats]:
-        """:func:`stats_mean_sd` of joint ``i``'s statistics over ``cycles``."""
+                qd: Arr, ordered: bool = False) -> tuple[JointStats, JointStats]:
+        """:func:`stats_mean_sd` of joint ``i``'s statistics over ``cycles`` (``ordered``:
+        see :func:`_cut_many`).
+        """
         old, values = self.rows.get(i, ([], np.empty((0, len(fields(JointStats))))))
         keep = 0
         if cycles and cycles[0] in old:
@@ -349,13 +353,22 @@ class CycleCache(dict[tuple[int, float, float], JointStats]):
         new = []
         for a, b in cycles[keep:]:
             if (i, a, b) not in self:
-                self[i, a, b] = joint_stats(*_cut_many(t, tau, qd, a, b))
+                self[i, a, b] = joint_stats(*_cut_many(t, tau, qd, a, b, ordered))
             new.append(stat_values(self[i, a, b]))
         values = np.vstack([values[:keep], np.array(new)]) if new else values[:keep]
         self.rows[i] = (list(cycles), values)
         return mean_sd_rows(values)
 
 
-def _cut_many(t: Arr, tau: Arr, qd: Arr, a: float, b: float) -> tuple[Arr, Arr, Arr]:
+def _cut_many(t: Arr, tau: Arr, qd: Arr, a: float, b: float, ordered: bool = False
+              ) -> tuple[Arr, Arr, Arr]:
+    """Samples of ``tau`` and ``qd`` on ``[a, b]`` (``statistics._cut``); with ``ordered``
+    (``t`` strictly increasing) only the samples from the one before ``a`` to the one after
+    ``b`` are looked at, which are all the interpolation uses: the same numbers.
+    """
+    if ordered:
+        lo = max(int(np.searchsorted(t, a, "right")) - 1, 0)
+        hi = min(int(np.searchsorted(t, b, "left")) + 1, t.size)
+        t, tau, qd = t[lo:hi], tau[lo:hi], qd[lo:hi]
     ts, x = _cut(t, tau, a, b)
     return ts, x, np.interp(ts, t, qd)
