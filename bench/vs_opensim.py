@@ -135,16 +135,36 @@ def build_trial(folder: Path, tiles: int, out: Path) -> dict[str, Any]:
             "plate_messages": 2 * t_grf.size}
 
 
-def _timed(cmd: list[str]) -> tuple[float, float]:
-    """Wall seconds and peak RSS (MB) of one child process."""
-    start = time.perf_counter()
-    child = subprocess.Popen(cmd, stdout=subprocess.DEVNULL)
-    _, status, usage = os.wait4(child.pid, 0)
-    took = time.perf_counter() - start
-    child.returncode = os.waitstatus_to_exitcode(status)
-    if child.returncode:
-        raise subprocess.CalledProcessError(child.returncode, cmd)
-    return took, usage.ru_maxrss / 1024
+GNU_TIME = "/usr/bin/time"
+
+
+def _timed(cmd: list[str]) -> tuple[float, float, float]:
+    """Wall seconds, peak RSS (MB) and CPU seconds (user + system) of one child process.
+
+    A child's peak RSS counts the memory of the process it was forked from (its copy before
+    ``exec``): the child is started through GNU ``time`` (a small process) so that its peak
+    is its own; without ``/usr/bin/time`` the bench's own size leaks into the figure.
+    """
+    with tempfile.NamedTemporaryFile("r") as rep:
+        wrap = [GNU_TIME, "-f", "%M %U %S", "-o", rep.name] if Path(GNU_TIME).exists() else []
+        start = time.perf_counter()
+        child = subprocess.Popen([*wrap, *cmd], stdout=subprocess.DEVNULL)
+        _, status, usage = os.wait4(child.pid, 0)
+        took = time.perf_counter() - start
+        code = os.waitstatus_to_exitcode(status)
+        if code:
+            raise subprocess.CalledProcessError(code, cmd)
+        if wrap:
+            kb, user, system = rep.read().split()[-3:]
+            return took, float(kb) / 1024, float(user) + float(system)
+    return took, usage.ru_maxrss / 1024, usage.ru_utime + usage.ru_stime
+
+
+def _peak_mb() -> float:
+    """This process's peak RSS so far (MB)."""
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
 def _opensim_cmd(python: str, setup: Path) -> list[str] | None:
@@ -165,23 +185,29 @@ def versus(args: argparse.Namespace) -> None:
         if osim is None:
             print(f"OpenSim: skipped ({args.opensim_python} cannot import opensim; "
                   "`pip install opensim` in some Python 3.12 and pass --opensim-python)")
-        exo_times, osim_times = [], []
+        exo_runs: list[tuple[float, float, float]] = []
+        osim_runs: list[tuple[float, float, float]] = []
         for run in range(args.runs):
             if osim is not None:
-                osim_times.append(_timed(osim)[0])
+                osim_runs.append(_timed(osim))
             out = tmp / f"out_{run}"
-            took, _ = _timed([EXO, "process", str(trial["bag"]), "--config",
-                              str(trial["config"]), "--out", str(out), "--quiet"])
-            exo_times.append(took)
+            exo_runs.append(_timed([EXO, "process", str(trial["bag"]), "--config",
+                                    str(trial["config"]), "--out", str(out), "--quiet"]))
             shutil.rmtree(out)
-        print(f"exo process: {', '.join(f'{x:.2f}' for x in exo_times)} s "
-              f"(median {statistics.median(exo_times):.2f} s, "
-              f"{trial['frames'] / statistics.median(exo_times):.0f} frames/s)")
-        if osim_times:
-            ratio = statistics.median(osim_times) / statistics.median(exo_times)
-            print(f"OpenSim ID:  {', '.join(f'{x:.2f}' for x in osim_times)} s "
-                  f"(median {statistics.median(osim_times):.2f} s)")
-            print(f"median ratio OpenSim / exo: {ratio:.1f}x")
+        _report("exo process", exo_runs, trial["frames"])
+        if osim_runs:
+            _report("OpenSim ID ", osim_runs, trial["frames"])
+            for k, what in ((0, "wall"), (2, "CPU")):
+                ratio = (statistics.median(r[k] for r in osim_runs)
+                         / statistics.median(r[k] for r in exo_runs))
+                print(f"median ratio OpenSim / exo, {what} time: {ratio:.1f}x")
+
+
+def _report(name: str, runs: list[tuple[float, float, float]], frames: int) -> None:
+    wall = statistics.median(r[0] for r in runs)
+    print(f"{name}: wall {', '.join(f'{r[0]:.2f}' for r in runs)} s (median {wall:.2f} s, "
+          f"{frames / wall:.0f} frames/s); CPU {', '.join(f'{r[2]:.2f}' for r in runs)} s; "
+          f"peak RSS {max(r[1] for r in runs):.0f} MB")
 
 
 def stages(bag: Path, config: Path) -> None:
@@ -194,10 +220,10 @@ def stages(bag: Path, config: Path) -> None:
     from exo_pipeline.sizing_outputs import write_result_sizing
 
     cfg = load_config(config)
-    marks = [("start", time.perf_counter())]
+    marks = [("start", time.perf_counter(), _peak_mb())]
 
     def mark(name: str) -> None:
-        marks.append((name, time.perf_counter()))
+        marks.append((name, time.perf_counter(), _peak_mb()))
 
     trial = load_trial(bag, cfg)
     mark("read the bag")
@@ -217,10 +243,10 @@ def stages(bag: Path, config: Path) -> None:
         mark("close the bag")
         messages = sum(trial.stats.received.values()) + sum(trial.ignored_topics.values())
         print(f"{bag.name}: {res.frames} frames, {messages} input messages")
-        for (_, a), (name, b) in itertools.pairwise(marks):
-            print(f"  {name:<40}{b - a:8.2f} s")
+        for (_, a, _), (name, b, peak) in itertools.pairwise(marks):
+            print(f"  {name:<40}{b - a:8.2f} s   peak RSS so far {peak:6.0f} MB")
         print(f"  {'total in process':<40}{marks[-1][1] - marks[0][1]:8.2f} s")
-        took, peak = _timed([EXO, "process", str(bag), "--config", str(config), "--out",
+        took, peak, _ = _timed([EXO, "process", str(bag), "--config", str(config), "--out",
                              str(Path(tmp) / "whole"), "--quiet"])
         print(f"  whole `exo process`: {took:.2f} s, peak RSS {peak:.0f} MB")
 
