@@ -30,6 +30,7 @@ import pinocchio as pin
 
 from exo_core.names import COORDINATES, JOINTS
 from exo_dynamics.contact import FootLoad, plate_load
+from exo_dynamics.ground_reaction import frame_kinematics
 from exo_dynamics.inverse_dynamics import rnea_with_loads
 from exo_dynamics.model import Biped, center_of_mass
 from exo_io.config import PipelineConfig, load_config
@@ -158,6 +159,19 @@ def event_errors(kin: np.ndarray, ref: np.ndarray, tol: float = 0.15) -> np.ndar
     return np.array(out)
 
 
+def cop_advance(mask: np.ndarray, cop_heel: np.ndarray) -> np.ndarray:
+    """Forward travel (m, last minus first frame) of the centre of pressure relative to the
+    foot's heel over each run of ``mask`` (single support) that ends inside the trial: a run
+    touching the first or last frame is cut off and left out.
+    """
+    idx = np.flatnonzero(mask)
+    if idx.size == 0:
+        return np.empty(0)
+    runs = np.split(idx, np.flatnonzero(np.diff(idx) > 1) + 1)
+    inner = [r for r in runs if r[0] > 0 and r[-1] < mask.size - 1 and r.size > 1]
+    return np.array([cop_heel[r[-1]] - cop_heel[r[0]] for r in inner])
+
+
 def _r(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.corrcoef(a, b)[0, 1])
 
@@ -202,6 +216,8 @@ def evaluate(bag: str | Path, cfg: PipelineConfig, skip: float = 2.0,
         meas_t = np.interp(t - lag, t, sum(belts.force[f][:, 2 * axis] for f in BELTS))
         fig[f"total_{name}_r"] = _r(wt.wrench[keep, axis], meas_t[keep])
         fig[f"total_{name}_rmse_bw"] = 100 * _rms(wt.wrench[keep, axis] - meas_t[keep]) / bw
+    heel = {f: np.array([frame_kinematics(biped, biped.to_pin(qq)).heel_x[f] for qq in q])
+            for f in BELTS}
     for foot in BELTS:
         est_f = np.array([ld[foot].force if foot in ld else np.zeros(3) for ld in wt.loads])
         est_c = np.array([ld[foot].cop[0] if foot in ld else np.nan for ld in wt.loads])
@@ -215,6 +231,13 @@ def evaluate(bag: str | Path, cfg: PipelineConfig, skip: float = 2.0,
         ss = keep & (meas_f[:, 2] > 0.2 * bw) & (belts.force[other][:, 2] < CONTACT_N)
         ss &= np.isfinite(est_c)
         fig[f"cop_rmse_cm_{s}"] = 100 * _rms(est_c[ss] - (belts.cop[foot][ss, 0] - d[ss]))
+        window = ss[keep]  # single supports cut by the skipped start or the end left out
+        adv_est = cop_advance(window, (est_c - heel[foot])[keep])
+        adv_belt = cop_advance(window, (belts.cop[foot][:, 0] - d - heel[foot])[keep])
+        fig[f"cop_advance_cm_{s}"] = 100 * float(np.mean(adv_est)) if adv_est.size else np.nan
+        fig[f"cop_advance_belts_cm_{s}"] = (100 * float(np.mean(adv_belt)) if adv_belt.size
+                                            else np.nan)
+        fig[f"cop_advance_n_{s}"] = float(adv_est.size)
         loaded = keep & np.array([foot in ld for ld in wt.loads])  # estimated stance
         for axis, name in ((0, "fore_aft"), (2, "vertical")):
             err = est_f[loaded, axis] - meas_f[loaded, axis]

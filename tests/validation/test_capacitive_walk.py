@@ -175,6 +175,24 @@ def test_rolling_cop_beats_the_moment_row(reports: dict, sub: str) -> None:
 
 
 @pytest.mark.parametrize("sub", sorted(SUBJECTS))
+def test_rolling_cop_advances_along_the_foot(reports: dict, sub: str) -> None:
+    """Through each single support the belts' COP moves forward relative to the estimated
+    heel (the oracle: measured, not modelled); the rolling COP must move with it. A COP fixed
+    on the foot moves relative to the heel only as the foot pitches: 0.3 x 27 cm x
+    (1 - cos 10 deg) = 0.1 cm. Bound: at least half the belts' mean advance (the template is
+    a median over subjects 01-03's stances, flatter than one stance), and the belts' advance
+    itself at least 2 cm (a few cm is the midfoot's length, rolled over in single support).
+    """
+    f = reports[sub][0].figures
+    for s in "rl":
+        est, belts = f[f"cop_advance_cm_{s}"], f[f"cop_advance_belts_cm_{s}"]
+        print(f"subject {sub} {s}: COP advance over {f[f'cop_advance_n_{s}']:.0f} single "
+              f"supports: estimated {est:.1f} cm, belts {belts:.1f} cm")
+        assert belts >= 2.0
+        assert est >= 0.5 * belts
+
+
+@pytest.mark.parametrize("sub", sorted(SUBJECTS))
 def test_torques_closer_to_plate_based_than_before(reports: dict, sub: str) -> None:
     new, old = (r.figures for r in reports[sub])
     mean_new = np.mean([new[f"tau_rmse_nmkg_{j}"] for j in cw.HIP_KNEE])
