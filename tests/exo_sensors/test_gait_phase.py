@@ -81,35 +81,58 @@ def true_sub_phase(pattern: object, t: np.ndarray, leg: str) -> np.ndarray:
     )
 
 
+def hs_errors(evs: list[ge.GaitEvent], pattern: object, leg: str) -> tuple[float, float]:
+    """(largest |heel-strike time error|, largest |detected - time|) of ``leg``'s events, s."""
+    hs = [e for e in evs if e.leg == leg and e.event == ge.HEEL_STRIKE]
+    times = np.array([e.time for e in hs])
+    err = [np.min(np.abs(times - x)) for x in truth_events(pattern, leg, ge.HEEL_STRIKE)]
+    return float(np.max(err)), float(max(abs(e.detected - e.time) for e in hs))
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("speed", [3.0, 5.0, 7.0])
 def test_cycle_fraction_live_and_offline(speed: float) -> None:
-    """Live RMSE within 2.5 % of the cycle (detection latency + stride prediction), offline
-    within 1 %; stride time and cadence within 1 %.
+    """The phase's largest error is what its heel strikes' errors imply (the detector itself is
+    bounded in test_gait_events; here its input is checked against issue 4's 10 ms). With every
+    heel strike within e of the truth and the stride predicted from the last three (|dT| <=
+    2e/3): live, after an event |error| <= (e + 2e/3) / T; an event detected |L| before its
+    time sets the fraction to 0 up to |L| early, |error| <= (|L| + e) / T. Offline
+    (interpolation between heel strikes) |error| <= e / (T - 2e). Last stride within 2e,
+    cadence within (2e/3) / (T - 2e/3) relative.
     """
     w, p = walk(speed), walk(speed)["pattern"]
     evs = events(speed)
     phases = gp.run_phases(evs, w["t"])
+    T = p.stride_time
     print(f"\n{speed:.0f} km/h")
+    worst = 0.0
     for leg in ge.LEGS:
+        e, lat = hs_errors(evs, p, leg)
+        worst = max(worst, e)
+        assert e <= 0.010  # issue 4's heel-strike goal, the input this bound is built on
         live = np.array([ph.cycle_fraction for ph in phases[leg]])
         truth = p.cycle_fraction(w["t"], leg)
         ok = np.isfinite(live) & (w["t"] > 5.0)
-        rmse = 100 * np.sqrt(np.mean(gp.phase_error(live[ok], truth[ok]) ** 2))
+        err = np.abs(gp.phase_error(live[ok], truth[ok]))
         hs = [e.time for e in evs if e.leg == leg and e.event == ge.HEEL_STRIKE]
         off = gp.offline_cycle_fraction(hs, w["t"])
         ok2 = np.isfinite(off)
-        rmse_off = 100 * np.sqrt(np.mean(gp.phase_error(off[ok2], truth[ok2]) ** 2))
+        err_off = np.abs(gp.phase_error(off[ok2], truth[ok2]))
+        bound, bound_off = max(lat + e, 5 * e / 3) / T, e / (T - 2 * e)
         stride = phases[leg][-1].stride_time
-        print(f"  {leg:<6} phase RMSE live {rmse:.2f} %  offline {rmse_off:.2f} %  "
-              f"stride {stride:.4f} s (true {p.stride_time:.4f})")  # fmt: skip
-        assert rmse < 2.5
-        assert rmse_off < 1.0
-        assert stride == pytest.approx(p.stride_time, rel=0.01)
+        print(f"  {leg:<6} phase error live RMS {100 * np.sqrt(np.mean(err**2)):.2f} % max "
+              f"{100 * err.max():.2f} % (<= {100 * bound:.2f}), offline RMS "
+              f"{100 * np.sqrt(np.mean(err_off**2)):.2f} % max {100 * err_off.max():.2f} % "
+              f"(<= {100 * bound_off:.2f}); heel strikes within {1e3 * e:.1f} ms, detected "
+              f"up to {1e3 * lat:.1f} ms off; stride {stride:.4f} s (true {T:.4f})")
+        # + 1e-9: round-off; the offline bound is reached where f -> 1 next to the worst event
+        assert err.max() <= bound + 1e-9
+        assert err_off.max() <= bound_off + 1e-9
+        assert stride == pytest.approx(T, abs=2 * e + 1e-9)
     est = gp.GaitPhaseEstimator()
-    for e in sorted(evs, key=lambda e: e.time):
-        est.add(e)
-    assert est.cadence() == pytest.approx(p.cadence, rel=0.01)
+    for ev in sorted(evs, key=lambda ev: ev.time):
+        est.add(ev)
+    assert est.cadence() == pytest.approx(p.cadence, rel=(2 * worst / 3) / (T - 2 * worst / 3))
 
 
 @pytest.mark.slow
