@@ -138,6 +138,7 @@ def run(speed: float, path: str, rule: str = "vpp", live: bool = False) -> dict:
     }
     return {
         "res": res, "truth": truth, "plate": plate, "phases": phases, "keep": keep, "ds": ds,
+        "ests": ests,
     }
 
 
@@ -240,6 +241,42 @@ def foot_force(samples: list, foot: str) -> np.ndarray:
     )
 
 
+def predicted_wrench_std(ests: list[Estimate]) -> np.ndarray:
+    """Per frame, the std (Fx, Fz, single-support COP -My/Fz) that the smoother's posterior
+    variances of q, qd, qdd predict for the total ground wrench of the kinematics, linearised
+    by central differences of ``frame_wrench`` (independent of its analytic variance), the
+    coordinates taken as independent (as ``predicted_torque_std`` in tests/conftest.py).
+    """
+    from exo_dynamics.ground_reaction import frame_wrench
+
+    b, h = _biped(), 1e-6
+    var = np.zeros((len(ests), 3))
+    for k, e in enumerate(ests):
+        x0 = [e.q, e.qd, e.qdd]
+        for which, v in enumerate((e.var_q, e.var_qd, e.var_qdd)):
+            for c in range(len(COORDINATES)):
+                up, dn = [a.copy() for a in x0], [a.copy() for a in x0]
+                up[which][c] += h
+                dn[which][c] -= h
+                wu, wd = frame_wrench(b, *up)[1], frame_wrench(b, *dn)[1]
+                d = np.array([wu[0] - wd[0], wu[1] - wd[1], -wu[2] / wu[1] + wd[2] / wd[1]])
+                var[k] += (d / (2 * h)) ** 2 * v[c]
+    return np.sqrt(var)
+
+
+def sampling_allowance(err: np.ndarray) -> float:
+    """1 + 2 sd of an RMS estimated from ``err``: relative sd 1 / sqrt(2 N_eff), N_eff the
+    number of independent squared errors (N / (1 + 2 sum rho_k^2) over the lags until the
+    error's autocorrelation first falls to zero).
+    """
+    e = err - err.mean()
+    n = e.size
+    rho = np.correlate(e, e, "full")[n - 1:] / np.dot(e, e)
+    lags = int(np.argmax(rho <= 0.0)) or n
+    n_eff = n / (1.0 + 2.0 * float(np.sum(rho[1:lags] ** 2)))
+    return 1.0 + 2.0 / np.sqrt(2.0 * n_eff)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("speed", SPEEDS)
 def test_ground_reaction_accuracy(speed: float) -> None:
@@ -249,26 +286,46 @@ def test_ground_reaction_accuracy(speed: float) -> None:
     r = run(speed, "rts")
     res, smp, keep, ds = r["res"], walk(speed)["samples"], r["keep"], r["ds"]
     true_total = foot_force(smp, "foot_r") + foot_force(smp, "foot_l")
-    tot = np.sqrt(np.mean((res.wrench[keep, :2] - true_total[keep]) ** 2, axis=0))
+    err_total = res.wrench[keep, :2] - true_total[keep]
+    tot = np.sqrt(np.mean(err_total**2, axis=0))
     est = {f: np.array([ld[f].force[[0, 2]] if f in ld else np.zeros(2) for ld in res.loads])
            for f in ("foot_r", "foot_l")}
     foot_err = np.concatenate([est[f] - foot_force(smp, f) for f in est])
     both = np.concatenate([keep & ~ds, keep & ~ds]), np.concatenate([keep & ds, keep & ds])
     fz_ss, fz_ds = (float(np.sqrt(np.mean(foot_err[m, 1] ** 2))) for m in both)
     fx_ds = float(np.sqrt(np.mean(foot_err[both[1], 0] ** 2)))
-    cop_err = []
+    cop_err, cop_k = [], []
     for k in np.flatnonzero(keep & ~ds):
         ((foot, true_ld),) = smp[k].loads.items()
         if foot in res.loads[k] and true_ld.force[2] > 0.2 * MASS * 9.81:
             cop_err.append(res.loads[k][foot].cop[0] - true_ld.cop[0])
+            cop_k.append(k)
     cop = float(np.sqrt(np.mean(np.square(cop_err))))
-    print(f"\n{speed:.0f} km/h GRF RMSE: total Fx {tot[0]:.1f} N, Fz {tot[1]:.1f} N; per foot "
-          f"Fz single {fz_ss:.1f} N, double {fz_ds:.1f} N, Fx double {fx_ds:.1f} N; "
-          f"COP single {cop * 1000:.0f} mm")
-    # total and single support carry no split assumption: the kinematic error alone
-    # (measured total 25-33 N, Fz single 11-17 N, COP 65-83 mm: the 0.5 deg angles through
-    # RTS); double support with the default split (measured Fz 19-42 N, Fx 15-29 N; Ren's
-    # STA gave 91-163 N and 51-122 N before the heel-strike delay): bounds about 25 % above.
+    # Reasoned bounds: total and single support carry no split assumption, so their error is
+    # the kinematic error alone: the RMS of the std the smoother's posterior predicts (0.5 deg
+    # / 1 mm through RTS), times the 2-sigma sampling allowance of an RMS over this trial
+    # (x1.10-1.12; needed at 7 km/h, where the error is 7-11 % above the predicted std: the
+    # constant-acceleration model's lag, which the posterior does not carry).
+    std = predicted_wrench_std(r["ests"])
+    pred = np.sqrt(np.mean(std[keep, :2] ** 2, axis=0))
+    allow = [sampling_allowance(err_total[:, i]) for i in range(2)]
+    # fz_ss pools both feet: the unloaded foot's half of the rows carries zero force and error
+    pred_ss = float(np.sqrt(np.mean(std[keep & ~ds, 1] ** 2) / 2))
+    pred_cop = float(np.sqrt(np.mean(std[cop_k, 2] ** 2)))  # the COP is clipped to the foot
+    print(f"\n{speed:.0f} km/h GRF RMSE: total Fx {tot[0]:.1f} N (predicted {pred[0]:.1f} x "
+          f"{allow[0]:.2f}), Fz {tot[1]:.1f} N ({pred[1]:.1f} x {allow[1]:.2f}); per foot "
+          f"Fz single {fz_ss:.1f} N ({pred_ss:.1f}), double {fz_ds:.1f} N, Fx double "
+          f"{fx_ds:.1f} N; COP single {cop * 1000:.0f} mm ({pred_cop * 1000:.0f})")
+    assert tot[0] <= pred[0] * allow[0]
+    assert tot[1] <= pred[1] * allow[1]
+    assert fz_ss <= pred_ss * allow[1]
+    assert cop <= pred_cop
+    # Regression guards (not derived; see docs/testing.md): measured on 3086b96 (2026-12-17)
+    # total 25-33 N, Fz single 10-15 N, COP 65-83 mm (kept where tighter than the above);
+    # double support with the default split Fz 19-42 N, Fx 15-29 N: bounds about 25 % above
+    # the largest, a margin chosen, not a noise level (the run is seeded; Ren's STA gave
+    # 91-163 N and 51-122 N before the heel-strike delay). The split's own error has no
+    # derivation here: the synthetic shares its assumption (see CLAIMS).
     assert max(tot) < 45
     assert fz_ss < 30
     assert fz_ds < 55
