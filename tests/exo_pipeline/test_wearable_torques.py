@@ -389,8 +389,9 @@ def test_exo_process_estimated_bag(tmp_path: object) -> None:
           "RMSE / RMS of the published std N m: "
           + ", ".join(f"{j} {rmse[j]:.2f} / {claimed[j]:.2f}" for j in claimed))
     # Reasoned bound: no worse than the torque std the estimate publishes with it (its
-    # kinematic and ground-reaction-model parts); the older 0.45 N m/kg (measured 0.356
-    # + 25 %, not derived) stays where it is tighter.
+    # kinematic and ground-reaction-model parts). Regression guard (docs/testing.md): the
+    # older 0.45 N m/kg, measured 0.356 + 25 % (a chosen margin; the bag is seeded), kept
+    # where it is tighter.
     assert all(rmse[j] <= claimed[j] for j in claimed), (rmse, claimed)
     assert worst < 0.45
     assert any("estimated vs plate-based" in n for n in res.notes)
@@ -438,11 +439,17 @@ def test_imu_bag_source_agnostic() -> None:
     row = (rmse_per_kg(err, m_all), rmse_per_kg(err, m_ss))
     print(f"\nIMU 5 km/h: hip/knee RMSE all {row[0]:.3f}, single {row[1]:.3f} N m/kg; "
           f"total Fz RMSE {fz_err:.1f} N")
+    std = predicted_wrench_std([res.estimates[k] for k in np.flatnonzero(have)])
+    fz_err_series = res.wearable.wrench[have, 1] - total
+    pred = float(np.sqrt(np.mean(std[:, 1] ** 2))) * sampling_allowance(fz_err_series)
+    print(f"  total Fz predicted by the chain EKF's posterior: {pred:.1f} N (with allowance)")
     # hip/knee: issue 8's goal (GOAL); the synthetic shares the vpp assumption (see CLAIMS),
     # so this is the kinematic and timing error, not a validation of the split. Total Fz:
-    # 5 N (under 1 % of body weight) was set above a previous run's 3.2 N, not derived.
+    # no more than the EKF's posterior predicts (as test_ground_reaction_accuracy).
+    # Regression guard (docs/testing.md): 5 N, set above a previous run's 3.2 N, kept.
     assert row[0] < GOAL
     assert row[1] < GOAL
+    assert fz_err <= pred
     assert fz_err < 5.0
 
 
