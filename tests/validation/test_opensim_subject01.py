@@ -17,8 +17,11 @@ low-passed at 6 Hz by a 3rd-order Butterworth run forward and backward, ``order=
    (1: the moving-knee emulation removes all of it). Bounds:
 
    * RMS: hip and knee 3.5 N m, SOURCE.md's planar-vs-3D difference of this very trial, the
-     size a model choice alone makes; ankle 2.0 N m (measured 1.4 N m + 40 %: the ankle sees
-     the knee model only through the 2-7 mm shift of the ankle centre in stance). Measured:
+     size a model choice alone makes; ankle 2.0 N m: a regression guard (measured 1.4 N m +
+     40 %, docs/testing.md). The ankle sees the knee model only through the 2-7 mm shift of
+     the ankle centre in stance; to first order that is the stance load (~712 N, a foot loaded
+     in ~60 % of the window) times the shift, sqrt(0.6) x 712 N x 4.5 mm = 2.5 N m, looser
+     than the guard, so the guard stays. Measured:
      hip 2.4/2.0, knee 1.9/2.1, ankle 1.4/0.9 N m (right/left).
    * Largest difference: 9 N m, SOURCE.md's largest planar-vs-3D difference; measured 8.8 N m
      (right hip, late swing: the 1 cm knee translation changes the swinging shank's inertial
@@ -177,17 +180,22 @@ def test_first_order_knee_term_reduces_knee_difference(result: dict) -> None:
 #                ankle 53.2/38.8 | 52.5/39.2
 #   single       hip 17.5/12.3, knee 27.0/18.3, ankle 37.0/25.3 (no split involved)
 # Bounds:
-# * Single support, per-foot GRF (tests the base-row wrench, no split): Fz < 30 N, the trial's
-#   own vertical inconsistency (OpenSim's pelvis_ty residual, 19.6 N RMS) plus 50 %; measured
-#   12.7/21.3 N; the base rows without the pelvis accelerations give 83 N. Fx < 50 N: the welded
-#   lumbar alone misses 36 N RMS of torso inertial force (measured 40/26 N).
+# * Single support, per-foot GRF (tests the base-row wrench, no split): at most the trial's
+#   own inconsistency (OpenSim's pelvis residual) plus the welded HAT's missing torso motion,
+#   RMS over that foot's single support (derived in the test: Fz 21.9/22.0 N, Fx 59.0/35.9 N,
+#   right/left); measured Fz 12.7/21.3 N, Fx 40.1/25.8 N; the base rows without the pelvis
+#   accelerations give 83 N. GRF_SS (Fz < 30 N: the 19.6 N RMS residual + 50 %; Fx < 50 N)
+#   kept where tighter: a regression guard, not derived.
 # * Attribution: with the torso's lumbar motion added to the base-row wrench (total="lumbar")
 #   single-support moments fall below 15 N m for every joint (measured 6.4-12.3 N m, from
-#   12.3-37.0), the size left by the trial's own residuals (13.5 N, 19.6 N, 11.9 N m RMS).
+#   12.3-37.0), the size left by the trial's own residuals (13.5 N, 19.6 N, 11.9 N m RMS;
+#   their size in N m at a joint is not derived: a regression guard, docs/testing.md).
 # * Split exactness: with the plates' total wrench (total="measured") single support equals
 #   the plate-based torques within 2.5 N m (measured <= 1.8 N m: the < 20 N the unloaded plate
-#   still carries at the phase edges).
-# * Whole window against OpenSim: hip 45, knee 50, ankle 60 N m with plate contact (measured
+#   still carries at the phase edges; regression guard, measured + ~40 %, docs/testing.md).
+# * Whole window against OpenSim (regression guards, docs/testing.md: the split rule's error
+#   has no derivation; the run is deterministic, the ~10 % is a chosen margin): hip 45, knee
+#   50, ankle 60 N m with plate contact (measured on 3086b96
 #   maxima 40.4, 45.3, 53.2 + ~10 %); foot-kinematics contact the same bounds (measured
 #   40.5, 43.7, 51.0 with wearable_torques.HS_DELAY, which was calibrated on these three heel
 #   strikes; 33.5, 48.0, 60.3 without it). No double
@@ -215,10 +223,37 @@ def test_estimated_grf_frames() -> None:
     assert res.body_mass == pytest.approx(BODY_MASS, abs=1e-6)
 
 
+def single_support_inconsistency(res: object, foot: str) -> dict[str, float]:
+    """Per component, RMS over ``foot``'s single support (plates, Fz > 20 N, the frames
+    compared) of OpenSim's pelvis residual force (the trial's own kinematics-vs-plates
+    inconsistency) plus that of the torso motion the welded HAT leaves out (_lumbar_wrench).
+    """
+    from validation.opensim_subject01 import _lumbar_wrench, _trial_inputs
+
+    t = res.t
+    ref, ik = read_table(DATA / "subject01_walk_ID.sto"), read_table(DATA / "subject01_walk_IK.mot")
+    grf = read_grf(DATA / "subject01_walk_grf.mot")
+    on = {f: np.interp(t, grf[f].time, grf[f].force[:, 1]) > 20 for f in grf}
+    m = on[foot] & ~on["foot_l" if foot == "foot_r" else "foot_r"]
+    lumbar = _lumbar_wrench(DATA, _trial_inputs(DATA, 6.0, None, 6)[3], 6.0, 6)
+    rms = lambda x: float(np.sqrt(np.mean(x[m] ** 2)))  # noqa: E731
+    return {comp: rms(np.interp(t, ref.time, ref[col])) + rms(np.interp(t, ik.time, lumbar[:, i]))
+            for comp, col, i in (("Fx", "pelvis_tx_force", 0), ("Fz", "pelvis_ty_force", 1))}
+
+
 @pytest.mark.parametrize("foot", ["foot_r", "foot_l"])
 def test_single_support_grf_from_base_rows(foot: str) -> None:
+    """In single support the foot carries the base rows' whole wrench, so its error is the
+    trial's own inconsistency plus the welded HAT's missing torso motion: by the triangle
+    inequality at most the sum of their RMS (derived; other model differences, the .osim's
+    masses being used, are left out). GRF_SS is kept where tighter (regression guard).
+    """
     res = estimated()
+    derived = single_support_inconsistency(res, foot)
+    print(f"\n{foot} single support: " + ", ".join(
+        f"{c} {res.grf[foot, c, 'single']:.1f} N (<= {derived[c]:.1f})" for c in GRF_SS))
     for comp, bound in GRF_SS.items():
+        assert res.grf[foot, comp, "single"] <= derived[comp], f"{foot} {comp}"
         assert res.grf[foot, comp, "single"] < bound, f"{foot} {comp}"
 
 
@@ -258,8 +293,9 @@ def test_double_support_share_is_nearer_smoothstep() -> None:
 # 22.3/15.0 | 30.1/19.7, knee 31.1/20.9 | 38.6/25.8, ankle 41.2/29.7 | 49.0/37.5; foot-kinematics
 # contact (heel strikes delayed by HS_DELAY, fitted on this trial) hip 22.2/15.1, knee
 # 29.9/21.3, ankle 39.6/29.8; per-foot double-support Fz 44/46 N
-# and Fx 35/28 N (Ren's STA: 100/102 N and 55/49 N). Bounds: the measured maxima + ~10 % as
-# above, and below both Ren rules at every joint (the reason it is the default).
+# and Fx 35/28 N (Ren's STA: 100/102 N and 55/49 N). Bounds: below both Ren rules at every
+# joint (the reason it is the default; reasoned) and, as regression guards (docs/testing.md),
+# the measured maxima (3086b96) + ~10 % and the double-support Fz 50 N, Fx 40 N.
 VPP_BOUND = {"plates": {"hip": 25.0, "knee": 35.0, "ankle": 45.0},
              "kinematics": {"hip": 25.0, "knee": 33.0, "ankle": 44.0}}  # N m
 
@@ -288,8 +324,9 @@ def test_default_split_beats_ren_on_real_data(contact: str) -> None:
 #   diagnostic filters OpenSim's pelvis origin, the model the hip-centre midpoint).
 # * Without plates, hips and knees against OpenSim (RMS over the four joints, N m/kg; vpp):
 #   welded 0.318 (plate contact) / 0.313 (kinematic contact), with the lumbar joint 0.170 /
-#   0.169: the 0.17 the diagnostic promised. Bound 0.19: the measured value plus 10 %, well
-#   below the welded 0.31; single support per joint under LUMBAR_SS as the diagnostic.
+#   0.169: the 0.17 the diagnostic promised. Bound 0.19: a regression guard (the measured
+#   value plus 10 %, docs/testing.md), well below the welded 0.31 (the reasoned half: the
+#   lumbar joint must beat the welded HAT); single support per joint under LUMBAR_SS.
 
 
 def _base_wrenches(trunk: bool, lumbar_locked: bool = False) -> np.ndarray:
