@@ -3,9 +3,11 @@
 Trial: 65 kg / 1.78 m, 5 km/h treadmill, 7 IMUs at 200 Hz, 5 s; noise (exo_sim.imu
 defaults): gyro 0.01 rad/s white + 0.005 rad/s bias std per axis, accelerometer 0.05 m/s^2
 white + 0.05 m/s^2 bias std; readings from finite differences of the sensor poses, not from
-the filters' measurement model. RMSE after a 1 s warm-up. Bounds: the issue's goal (2 deg at
-hip and knee) for the EKF; measured values (seed 1) are about 0.6 / 0.2 / 0.4 deg and
-0.5 deg/s, so the bounds leave 2-4x margin for other seeds and model changes.
+the filters' measurement model. RMSE after a 1 s warm-up. Bounds (chain EKF): rates and
+accelerations no worse than the RMS of the std the filter's posterior claims; angles by the
+offset an accelerometer bias leaves (see ``bias_offset``) with the posterior std, under the
+issue's goal (2 deg at hip and knee). Measured (seed 1): angles 0.1-0.5 deg, rates
+0.5-0.6 deg/s (claimed 1.0-1.1), accelerations 39-89 deg/s^2 (claimed 88-196).
 """
 
 import numpy as np
@@ -19,7 +21,7 @@ from exo_sensors.chain_ekf import ChainEKF, ChainFilterError, ChainSettings
 from exo_sensors.complementary import ComplementaryFilter
 from exo_sensors.imu_model import ImuReading, default_mounts
 from exo_sim.gait_reference import normal_gait
-from exo_sim.imu import ImuSimError, simulate_imus
+from exo_sim.imu import ImuNoise, ImuSimError, simulate_imus
 from exo_sim.walk import treadmill_kinematics
 
 HIP, KNEE, ANKLE = [3, 6], [4, 7], [5, 8]
@@ -45,6 +47,22 @@ def _run(est, st, gyro=True):
     return out
 
 
+def bias_offset() -> float:
+    """3 sd (deg) of a joint angle's constant offset from the accelerometer biases the filter
+    does not estimate: a bias b across gravity tilts a segment's sensed vertical by b / g, a
+    joint angle is the difference of two segments' tilts (sqrt 2). The gyro bias's offset
+    (the accelerometers pull it back) is not included: not derived.
+    """
+    return float(np.rad2deg(3 * np.sqrt(2) * ImuNoise().accel_bias_std / 9.81))
+
+
+def _claimed(ests, st, deriv):
+    """RMS over the compared steps of the std the filter claims, deg (/s, /s^2)."""
+    sel = st.t >= 1.0
+    var = np.array([getattr(e, ("var_q", "var_qd", "var_qdd")[deriv]) for e in ests])[sel]
+    return np.rad2deg(np.sqrt(var.mean(axis=0)))
+
+
 def _rmse(ests, kin, st, deriv):
     sel = st.t >= 1.0
     field = ("q", "qd", "qdd")[deriv]
@@ -60,14 +78,22 @@ def ekf_run(walk):
 
 @pytest.mark.slow
 def test_chain_ekf_meets_the_goal(walk, ekf_run):
-    """Joint angles within 1.5 deg RMSE at hip, knee and ankle (goal: 2 deg at hip/knee),
-    velocities within 2 deg/s, accelerations within 250 deg/s^2; variances are reported.
+    """Joint angles within the bias offset and the claimed std (about 1.25 deg, under the
+    goal of 2 deg at hip/knee); velocities and accelerations within the std the filter
+    claims for them (were 2 deg/s and 250 deg/s^2, not derived).
     """
     _, kin, _, st = walk
     q, qd, qdd = (_rmse(ekf_run, kin, st, d) for d in range(3))
-    assert q[HIP + KNEE + ANKLE].max() < 1.5, q
-    assert qd[HIP + KNEE + ANKLE].max() < 2.0, qd
-    assert qdd[HIP + KNEE].max() < 250.0, qdd
+    cq, cqd, cqdd = (_claimed(ekf_run, st, d) for d in range(3))
+    print(f"\nchain EKF RMSE / claimed std, hip knee ankle r l: angles {np.round(q[3:], 2)} / "
+          f"{np.round(cq[3:], 2)} deg (+ bias {bias_offset():.2f}), rates {np.round(qd[3:], 2)}"
+          f" / {np.round(cqd[3:], 2)} deg/s, accelerations {np.round(qdd[3:], 0)} / "
+          f"{np.round(cqdd[3:], 0)} deg/s^2")
+    j = HIP + KNEE + ANKLE
+    assert np.all(q[j] <= np.sqrt(bias_offset() ** 2 + cq[j] ** 2)), q
+    assert np.sqrt(bias_offset() ** 2 + cq[HIP + KNEE].max() ** 2) < 2.0  # the goal, met
+    assert np.all(qd[j] <= cqd[j]), qd
+    assert np.all(qdd[HIP + KNEE] <= cqdd[HIP + KNEE]), qdd
     assert np.all(ekf_run[-1].var_q > 0)
     assert np.all(np.isfinite(ekf_run[-1].var_qdd))
 
@@ -84,8 +110,10 @@ def test_chain_ekf_beats_the_complementary_baseline(walk, ekf_run):
 
 def test_accelerometer_only(walk):
     """Gravity direction plus chain model, no gyro: hip and knee within 2.5 deg, ankle
-    within 4 deg; velocities within 25 deg/s at hip and knee (measured on two seeds: 0.5-1.4
-    deg, ankle 2.2 deg, 3-18 deg/s: the rate is only seen through the chain model).
+    within 4 deg; velocities within 25 deg/s at hip and knee. Regression guards
+    (docs/testing.md): measured on two seeds 0.3-2.0 deg, ankle 1.1-1.9 deg, 1.6-18 deg/s
+    (3086b96); the bias offset and the claimed std (0.6-1.1 deg, 5.7-12.6 deg/s) do not
+    cover them (the rate is only seen through the chain model), so nothing is derived.
     """
     biped, kin, mounts, st = walk
     ests = _run(AccelOnlyEKF(biped, mounts), st, gyro=False)
@@ -133,6 +161,8 @@ def test_orientation_is_used_when_provided(walk):
 
     good = run(lambda k, i: st.orientation[k, i])
     tilted = run(lambda k, i: np.array([0.0, np.sin(0.1), 0.0, np.cos(0.1)]))  # 11 deg off
+    # regression guard (docs/testing.md): 1.5 deg kept, not derived for this input (the
+    # bias-offset bound of test_chain_ekf_meets_the_goal is for gyro + accelerometer only)
     assert good[HIP + KNEE].max() < 1.5, good
     assert tilted[HIP + KNEE].mean() > 2 * good[HIP + KNEE].mean()
 
