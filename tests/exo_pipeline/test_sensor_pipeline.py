@@ -3,9 +3,9 @@ accelerometer-only bags, mocap4r2 markers, rejection counting, config errors.
 
 Noise in the shipped bags (``exo synth`` defaults): gyro 0.01 rad/s white + 0.005 rad/s
 bias std per axis, accelerometer 0.05 m/s^2 + 0.05 m/s^2 bias; markers 1 mm, 8 occlusion
-gaps of 0.03-0.3 s; plates exact. RMSE after a 1 s warm-up. Torque bounds: measured values
-(bench/sensor_accuracy.py) are about 4-5 N m (IMU EKF) and 1.4-3 N m (markers) at hip and
-knee; the bounds leave about 2x margin.
+gaps of 0.03-0.3 s; plates exact. RMSE after a 1 s warm-up. Torque bounds: the torque std
+the estimate's own posterior predicts (``predicted_torque_std``, tests/conftest.py; exact
+plates, so kinematics only), under the fixed figures kept as regression guards.
 """
 
 from dataclasses import replace
@@ -47,14 +47,43 @@ def test_shipped_bags_are_small():
         assert _size(bag) <= 5 * 1024 * 1024, bag
 
 
+def _claimed(res, field: str) -> np.ndarray:
+    """RMS over frames of the std the estimate claims for ``field`` (``COORDINATES``)."""
+    var = np.array([getattr(e, "var_" + field) for e in res.estimates])
+    return np.sqrt(var.mean(axis=0))
+
+
+def _predicted(bag, cfg, res, predicted_torque_std) -> np.ndarray:
+    """Predicted torque std (N m) at hip_r, knee_r, hip_l, knee_l (T_HIP + T_KNEE order)."""
+    pred = predicted_torque_std(bag, cfg, res, plate_force_std=0.0, plate_moment_std=0.0)
+    return np.array([pred[j] for j in ("hip_r", "hip_l", "knee_r", "knee_l")])
+
+
 @pytest.mark.slow
-def test_imu_bag_through_the_pipeline(imu_result):
-    """7 IMUs at 200 Hz, chain EKF: hip/knee angle RMSE within 2 deg (the goal), velocity
-    within 3 deg/s, hip and knee torque within 10 N m; every IMU sample used.
+def test_imu_bag_through_the_pipeline(imu_result, predicted_torque_std):
+    """7 IMUs at 200 Hz, chain EKF: hip/knee angle RMSE within the accelerometer-bias offset
+    and the claimed std (test_imu_filters.bias_offset: 3 sd of sqrt 2 x 0.05 / 9.81 rad), under
+    the goal (2 deg); velocity within its claimed std; hip and knee torque within 10 N m
+    (a regression guard); every IMU sample used.
     """
     res = imu_result
     e = truth_errors(IMU_BAG, res, skip=1.0)
     q, qd = np.rad2deg(e["q"]), np.rad2deg(e["qd"])
+    cq, cqd = np.rad2deg(_claimed(res, "q")), np.rad2deg(_claimed(res, "qd"))
+    bias = float(np.rad2deg(3 * np.sqrt(2) * 0.05 / 9.81))  # exo synth's accel_bias_std
+    tau, pred = e["tau"][T_HIP + T_KNEE], _predicted(IMU_BAG, load_config(IMU_CFG), res,
+                                                      predicted_torque_std)
+    print(f"\nIMU bag hip/knee RMSE / bound (torques: / predicted std): angles "
+          f"{np.round(q[HIP + KNEE], 2)} / "
+          f"{np.round(np.sqrt(bias**2 + cq[HIP + KNEE] ** 2), 2)} deg, rates "
+          f"{np.round(qd[HIP + KNEE], 2)} / {np.round(cqd[HIP + KNEE], 2)} deg/s, torques "
+          f"{np.round(tau, 2)} / {np.round(pred, 2)} N m")
+    assert np.all(q[HIP + KNEE] <= np.sqrt(bias**2 + cq[HIP + KNEE] ** 2)), q
+    assert np.all(qd[HIP + KNEE] <= cqd[HIP + KNEE]), qd
+    # The predicted torque std is printed, not asserted: the causal chain EKF's knee_l error
+    # exceeds it (4.3 > 4.0 N m on 3086b96), as the causal Kalman filter's ankle_l does in
+    # test_offline. Regression guards (docs/testing.md): measured 0.1-0.8 deg, 0.5-0.6
+    # deg/s, 4.3-5.0 N m; bounds about 2x, a chosen margin (the bag is seeded).
     assert q[HIP + KNEE].max() < 2.0, q
     assert qd[HIP + KNEE].max() < 3.0, qd
     assert e["tau"][T_HIP + T_KNEE].max() < 10.0, e["tau"]
@@ -78,13 +107,26 @@ def test_complementary_baseline_is_worse(imu_result):
 
 
 @pytest.mark.slow
-def test_lab_bag_through_the_pipeline(lab_result):
-    """Markers (1 mm, occlusions) + Kalman/RTS: hip/knee within 1 deg, pelvis position
-    within 3 mm, hip/knee torque within 6 N m; gaps were bridged and counted.
+def test_lab_bag_through_the_pipeline(lab_result, predicted_torque_std):
+    """Markers (1 mm, occlusions) + Kalman/RTS: hip/knee torque within the predicted torque
+    std and the regression guard 6 N m; angles and pelvis position within the regression
+    guards 1 deg and 3 mm (the std the smoother claims, 0.12 deg and 0.2 mm, does not cover
+    the marker reconstruction's error, 0.24-0.28 deg and 0.3-0.5 mm: printed); gaps were
+    bridged and counted.
     """
     res = lab_result
     e = truth_errors(LAB_BAG, res, skip=1.0)
     q = np.rad2deg(e["q"])
+    cq = _claimed(res, "q")
+    tau = e["tau"][T_HIP + T_KNEE]
+    pred = _predicted(LAB_BAG, load_config(LAB_CFG), res, predicted_torque_std)
+    print(f"\nlab bag RMSE / claimed: hip/knee {np.round(q[HIP + KNEE], 3)} / "
+          f"{np.round(np.rad2deg(cq[HIP + KNEE]), 3)} deg, pelvis x z "
+          f"{np.round(1e3 * e['q'][:2], 2)} / {np.round(1e3 * cq[:2], 2)} mm, torques "
+          f"{np.round(tau, 2)} / {np.round(pred, 2)} N m")
+    assert np.all(tau <= pred), (tau, pred)
+    # regression guards (docs/testing.md): a chosen ~2-4x over the measured 0.25-0.28 deg,
+    # 0.5 mm and 1.1-2.9 N m (3086b96)
     assert q[HIP + KNEE].max() < 1.0, q
     assert e["q"][:2].max() < 3e-3
     assert e["tau"][T_HIP + T_KNEE].max() < 6.0, e["tau"]
@@ -106,6 +148,8 @@ def test_accel_only_and_cli(tmp_path):
     res = process_bag(bag, load_config(IMU_CFG), show_progress=False)
     assert any("AccelOnlyEKF" in n for n in res.notes)
     e = truth_errors(bag, res, skip=1.0)
+    # regression guard (docs/testing.md): 3 deg, about the 2.5 deg of test_imu_filters'
+    # accelerometer-only guard on a 3 s bag at 100 Hz; not derived
     assert np.rad2deg(e["q"][HIP + KNEE]).max() < 3.0
     assert main(["synth", "--out", str(tmp_path / "x"), "--imu", "arm"]) == 2
 
