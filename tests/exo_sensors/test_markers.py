@@ -50,7 +50,9 @@ def test_bell_hip_centre():
 def test_noise_free_markers_give_the_coordinates(lab):
     """Exact markers: pelvis and foot angles to round-off, hip/knee/ankle within 0.25 deg
     (the tibia wand sits on the knee-ankle marker line, so the shank triangle tilts by
-    about 2 deg about the walking direction) and pelvis position within 0.1 mm.
+    about 2 deg about the walking direction, which moves the knee centre by (w/2) sin 2 deg
+    in the sagittal plane: 0.055 m x 0.035 / 0.43 m = 0.26 deg of thigh angle to first order;
+    measured 0.195) and pelvis position within 0.1 mm (round-off: measured 1e-16).
     """
     mmap, model, t, q, xyz = lab
     z, filled = reconstruct_trial(mmap, t, model.names, xyz)
@@ -60,12 +62,38 @@ def test_noise_free_markers_give_the_coordinates(lab):
     assert np.rad2deg(err[2:]).max() < 0.25, np.rad2deg(err)
 
 
+def propagated_std(mmap, model, xyz: np.ndarray, sd: float, step: int = 8) -> np.ndarray:
+    """Per coordinate, the RMS over every ``step``-th frame of the std that white marker noise
+    ``sd`` (m, per axis) gives the reconstructed coordinates, by central differences of
+    :func:`reconstruct` in each marker coordinate (first order).
+    """
+    h, var = 1e-6, []
+    for frame in xyz[::step]:
+        v = np.zeros(9)
+        for i in range(len(model.names)):
+            for a in range(3):
+                up, dn = frame.copy(), frame.copy()
+                up[i, a] += h
+                dn[i, a] -= h
+                d = (reconstruct(mmap, dict(zip(model.names, up, strict=True)))
+                     - reconstruct(mmap, dict(zip(model.names, dn, strict=True)))) / (2 * h)
+                v += (d * sd) ** 2
+        var.append(v)
+    return np.sqrt(np.mean(var, axis=0))
+
+
 def test_one_mm_noise(lab):
-    """1 mm marker noise: per-frame angle error under 1 deg RMSE (before any filter)."""
+    """1 mm marker noise: per-frame angle RMSE (before any filter) within the std the noise
+    propagates to (first order) times the 2-sigma sampling allowance of an RMS over the 400
+    independent frames, 1 + 2 / sqrt(800); under 1 deg (the former bound, not derived).
+    """
     mmap, model, t, q, xyz = lab
     noisy = xyz + np.random.default_rng(0).normal(0, 1e-3, xyz.shape)
     z, _ = reconstruct_trial(mmap, t, model.names, noisy)
     rmse = np.rad2deg(np.sqrt(np.mean((z - q)[:, 2:] ** 2, axis=0)))
+    pred = np.rad2deg(propagated_std(mmap, model, xyz, 1e-3)[2:])
+    print(f"\n1 mm markers: angle RMSE {np.round(rmse, 3)} deg, propagated {np.round(pred, 3)}")
+    assert np.all(rmse <= pred * (1 + 2 / np.sqrt(2 * len(t)))), (rmse, pred)
     assert rmse.max() < 1.0, rmse
 
 
