@@ -114,6 +114,9 @@ def test_occlusion_and_gaps(lab):
     traj[200:240] = np.nan  # 0.4 s: too long
     out, n = fill_gaps(t, traj, 0.2)
     assert n == 10
+    # a cubic through the gap's ends with exact end slopes errs by at most g^4 / 384 x
+    # max|x(4)| = 0.11^4 / 384 x 3250 m/s^4 = 1.24 mm here (measured 1.21 mm); the spline's
+    # end slopes are not exact, which that leaves out, so 2 mm is kept (not tightened)
     assert np.abs(out[100:110] - xyz[100:110, model.names.index("RKNE")]).max() < 2e-3
     assert np.isnan(out[200:240]).all()
 
