@@ -144,6 +144,7 @@ def test_belts_brought_in_step() -> None:
         lag = opensense.belt_lag(left, right)
         assert lag == expect
         if lag:
+            # a threshold for "rises" (0.2 of the median total), not derived
             assert total_min([right.advanced(lag), left]) > total_min([right, left]) + 0.2
 
 
@@ -367,6 +368,7 @@ def test_upside_down_start_is_detected_and_recovered(bags: dict[str, Path], good
           f"{np.round(fixed, 2)} deg with re-initialisation {resets}")
     assert locked.max() > 2 * LOCKED
     assert [s for _, s in resets] == [seg]
+    # one nis_window (0.5 s) to fill the mean, + 0.1 s: the next step's check (not derived)
     assert resets[0][0] - t0 <= 0.6
     assert fixed.max() <= LOCKED
 
@@ -453,6 +455,8 @@ def test_calibration_undoes_a_mounting_change(bags: dict[str, Path], deg: float)
     rms = [float(np.sqrt(np.mean(np.rad2deg(q - q_ref)[300:] ** 2))) for q in (q_bad, q_cal)]
     print(f"mounting turned {deg} deg: angle RMSE {rms[0]:.2f} deg uncalibrated, "
           f"{rms[1]:.2f} deg recalibrated")
+    # 0.5 deg: half the issue's 1 deg goal, a threshold, not derived (regression guard,
+    # docs/testing.md)
     assert rms[1] <= 0.5 < rms[0]
 
 
@@ -478,7 +482,8 @@ def test_accelerometer_total_force_on_real_walks(accel_reports: dict) -> None:
     feet, drops by 0.24 % BW (6.52 -> 6.29); asserted at least 0.1. Held-out 08: it moves by
     +0.05 % BW (6.38 -> 6.43, no gain), asserted within 0.2 either way. On both, the fore-aft
     force (Fx stays the dynamics') and the hip/knee torques stay within 0.05 % BW and
-    0.01 N m/kg of the dynamics' (measured: up to 0.04 and 0.01).
+    0.01 N m/kg of the dynamics' (measured: up to 0.04 and 0.01). All four figures are
+    regression guards (docs/testing.md): measured + a chosen margin, nothing derived.
     """
     def vert(f: dict) -> float:
         return float(np.mean([f[f"vertical_rmse_bw_{s}"] for s in "rl"]))
@@ -509,4 +514,6 @@ def test_process_with_the_accelerometer_total_force(bags: dict[str, Path]) -> No
     assert "foot_l 100 %" in note
     assert np.isfinite(res.tau[200:]).all()
     fz = np.array([sum(ld.force[2] for ld in f.values()) for f in res.wearable.loads])
-    assert abs(np.mean(fz) / (66.7 * 9.81) - 1.0) < 0.05  # over whole strides: body weight
+    # over whole strides the mean vertical force is body weight; 5 % is not derived (the
+    # 10 s kept are not whole strides, and the left foot's accelerometer reads 12.1 m/s^2)
+    assert abs(np.mean(fz) / (66.7 * 9.81) - 1.0) < 0.05
