@@ -515,5 +515,5 @@ def test_process_with_the_accelerometer_total_force(bags: dict[str, Path]) -> No
     assert np.isfinite(res.tau[200:]).all()
     fz = np.array([sum(ld.force[2] for ld in f.values()) for f in res.wearable.loads])
     # over whole strides the mean vertical force is body weight; 5 % is not derived (the
-    # 12 s, standing start included, are not whole strides; the left foot's accelerometer reads 12.1 m/s^2)
+    # 12 s with the standing start are not whole strides; foot_l's accelerometer reads 12.1)
     assert abs(np.mean(fz) / (66.7 * 9.81) - 1.0) < 0.05
