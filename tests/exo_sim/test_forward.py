@@ -45,13 +45,26 @@ def _id(biped: Biped, rec: Record, k: int, a: np.ndarray) -> np.ndarray:
 
 
 @pytest.mark.slow
-def test_simulation_is_a_supported_squat(squat: Record) -> None:
+def test_simulation_is_a_supported_squat(biped: Biped, squat: Record) -> None:
     fz = np.array([f[:, 2] for f in squat.forces.values()])
-    weight = 65 * 9.81 * 0.967  # the Winter table's segments sum to 96.7 % of body mass
-    assert fz.min() > 20.0  # heel and toe of both feet stay loaded
+    mass = pin.computeTotalMass(biped.model)  # 65 kg (was taken as 96.7 % of it: 3.3 % off)
+    weight = mass * 9.81
+    assert fz.min() > 20.0  # heel and toe of both feet stay loaded (the plates' 20 N onset)
     total = fz.sum(axis=0)
+    # Impulse and momentum: the mean ground force is the weight plus mass x the change of the
+    # centre of mass's vertical velocity over the squat (here -2.5 % of the weight: it ends
+    # still sinking). The sample mean stands for the time average to O(force change / N)
+    # over 2,500 steps: 1e-3 of the weight covers it (measured 5e-5).
+    def vcom(k: int) -> float:
+        pin.centerOfMass(biped.model, biped.data, biped.to_pin(squat.q[k]),
+                         biped.to_pin(squat.v[k]))
+        return float(biped.data.vcom[0][2])
+
+    duration = squat.t[-1] - squat.t[0]
+    impulse = mass * (vcom(len(squat.t) - 1) - vcom(0)) / duration
+    assert abs(total.mean() - weight - impulse) < 1e-3 * weight
     assert abs(total.mean() / weight - 1.0) < 0.05  # slow squat: ground carries the weight
-    assert squat.q[-1, 4] - squat.q[0, 4] > 0.4  # the knees flexed
+    assert squat.q[-1, 4] - squat.q[0, 4] > 0.4  # the knees flexed (0.6 rad commanded)
     assert np.abs(squat.tau[:, :3]).max() == 0.0  # no actuation of the floating base
 
 
