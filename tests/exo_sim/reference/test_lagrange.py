@@ -1,4 +1,9 @@
-"""Closed-form Lagrange (swing leg, seed 000 plant) against Pinocchio RNEA."""
+"""Closed-form Lagrange (swing leg, seed 000 plant) against Pinocchio RNEA.
+
+Tolerances are round-off: two formulations in double precision agree to about 1e-13
+relative; 1e-14-1e-12 for angles, positions and unit-size matrices, 1e-9 for
+accelerations, torques and forces of 1e1-1e3 (TOL, conftest.py).
+"""
 
 from collections.abc import Callable
 
@@ -240,4 +245,5 @@ def test_seed000_eq9_effect_on_a_5kmh_swing(subject: Subject) -> None:
     print("\n" + "\n".join(lines))
     # The printed sign error dominates: the sign-consistent form is far closer.
     assert rms(fixed - full)[0] < rms(printed - full)[0]
+    # a discrimination threshold (1 N m against agreement to round-off), not a bound
     assert rms(printed - full).max() > 1.0

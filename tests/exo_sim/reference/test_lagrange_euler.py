@@ -1,4 +1,9 @@
-"""D-H Lagrange-Euler standing chain (fixed feet) against the floating Biped's RNEA."""
+"""D-H Lagrange-Euler standing chain (fixed feet) against the floating Biped's RNEA.
+
+Tolerances are round-off: two formulations in double precision agree to about 1e-13
+relative; 1e-14-1e-12 for angles, positions and unit-size matrices, 1e-9 for
+accelerations, torques and forces of 1e1-1e3 (TOL, conftest.py).
+"""
 
 from collections.abc import Callable
 
@@ -118,6 +123,8 @@ def test_mass_matrix_derivatives_are_exact(subject: Subject) -> None:
             e = np.zeros(3)
             e[k] = 1e-6
             fd = (mass_matrix(chain, q + e) - mass_matrix(chain, q - e)) / 2e-6
+            # central difference, h = 1e-6: truncation h^2/6 |D(3)|, about 1e-13 for O(1)
+            # derivatives; round-off eps |D| / h, about 1e-10: 1e-8 covers both
             np.testing.assert_allclose(dD[k], fd, atol=1e-8)
 
 

@@ -1,4 +1,9 @@
-"""Bottom-up Newton-Euler with a ground reaction against the floating Biped's RNEA."""
+"""Bottom-up Newton-Euler with a ground reaction against the floating Biped's RNEA.
+
+Tolerances are round-off: two formulations in double precision agree to about 1e-13
+relative; 1e-14-1e-12 for angles, positions and unit-size matrices, 1e-9 for
+accelerations, torques and forces of 1e1-1e3 (TOL, conftest.py).
+"""
 
 from collections.abc import Callable
 

@@ -1,5 +1,9 @@
 """The optional lumbar joint: pelvis and torso on it against the whole-body Newton-Euler with
 an extra body, and the joint locked at zero against the welded HAT.
+
+Tolerances are round-off: two formulations in double precision agree to about 1e-13
+relative; 1e-14-1e-12 for angles, positions and unit-size matrices, 1e-9 for
+accelerations, torques and forces of 1e1-1e3 (TOL, conftest.py).
 """
 
 from collections.abc import Callable
@@ -135,4 +139,6 @@ def test_lumbar_ground_wrench_matches_momentum_balance(
         err = max(err, np.abs(w - [fx, fz, -m]).max())
         moved = max(moved, np.abs(w - frame_wrench(trunk_biped, q[:9], v[:9], a[:9])[1]).max())
     report("ground wrench with a moving torso vs momentum balance", err)
-    assert moved > 10.0  # N or N m: the torso's motion is in the wrench
+    # N or N m: the torso's motion is in the wrench; a discrimination threshold (10 N against
+    # agreement to round-off), not an accuracy bound
+    assert moved > 10.0
