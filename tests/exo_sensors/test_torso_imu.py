@@ -20,7 +20,7 @@ from exo_msgs_py import topics
 from exo_sensors.chain_ekf import ChainEKF, ChainSettings
 from exo_sensors.imu_model import ImuModelError, ImuReading, default_mounts
 from exo_sim.gait_reference import GaitPattern, normal_gait
-from exo_sim.imu import simulate_imus
+from exo_sim.imu import ImuNoise, simulate_imus
 from exo_sim.walk import TrialKinematics, treadmill_kinematics
 
 LEGS = [3, 4, 5, 6, 7, 8]
@@ -55,13 +55,18 @@ def walk():
     return biped, kin, mounts, streams
 
 
-def _rmse(biped, mounts, st, kin, segments):
+def _rmse(biped, mounts, st, kin, segments, claimed=None):
+    """Angle RMSE (deg) after 1 s; ``claimed``: a list to receive the RMS of the claimed std."""
     ekf = ChainEKF(biped, {s: mounts[s] for s in segments}, ChainSettings())
     idx = [st.segments.index(s) for s in segments]
-    q = np.array([ekf.step(float(t), {s: ImuReading(st.gyro[k, i], st.accel[k, i])
-                                      for s, i in zip(segments, idx, strict=True)}).q
-                  for k, t in enumerate(st.t)])
+    ests = [ekf.step(float(t), {s: ImuReading(st.gyro[k, i], st.accel[k, i])
+                                for s, i in zip(segments, idx, strict=True)})
+            for k, t in enumerate(st.t)]
+    q = np.array([e.q for e in ests])
     sel = st.t >= 1.0
+    if claimed is not None:
+        var = np.array([e.var_q for e in ests])[sel]
+        claimed.append(np.rad2deg(np.sqrt(var.mean(axis=0))))
     return np.rad2deg(np.sqrt(np.mean((q[sel] - kin.coordinates(st.t[sel])) ** 2, axis=0)))
 
 
@@ -69,17 +74,22 @@ def _rmse(biped, mounts, st, kin, segments):
 def test_torso_imu_tracks_the_lumbar_joint(walk):
     """With the torso sensor the lumbar angle is tracked within 2 deg (the issue's angle
     goal for hip and knee; measured 1.23 deg, the sway at twice the stride frequency is
-    what the white-jerk model follows least) and the legs keep test_imu_filters' 1.5 deg
-    (measured 0.45); without it the lumbar joint is held near zero by the prior and misses
-    the 5 deg lean (measured 5.3 deg).
+    what the white-jerk model follows least) and the legs keep test_imu_filters' bound, the
+    accelerometer-bias offset and the claimed std (about 1.25 deg; measured 0.45; the former
+    1.5 deg kept as a regression guard); without it the lumbar joint is held near zero by
+    the prior and misses the 5 deg lean (measured 5.3 deg; 3 deg: a discrimination
+    threshold).
     """
     biped, kin, mounts, st = walk
     assert biped.coordinates[-1] == LUMBAR
-    with_torso = _rmse(biped, mounts, st, kin, list(mounts))
+    claimed: list[np.ndarray] = []
+    with_torso = _rmse(biped, mounts, st, kin, list(mounts), claimed)
+    bias = float(np.rad2deg(3 * np.sqrt(2) * ImuNoise().accel_bias_std / 9.81))
     without = _rmse(biped, mounts, st, kin, list(topics.IMU_SEGMENTS))
     print(f"\nlumbar RMSE {with_torso[9]:.2f} deg with the torso IMU, {without[9]:.2f} without;"
           f" legs {with_torso[LEGS].max():.2f} / {without[LEGS].max():.2f} deg")
     assert with_torso[9] < 2.0
+    assert np.all(with_torso[LEGS] <= np.sqrt(bias**2 + claimed[0][LEGS] ** 2))
     assert with_torso[LEGS].max() < 1.5
     assert without[9] > 3.0
 
