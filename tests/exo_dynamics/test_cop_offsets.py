@@ -62,5 +62,9 @@ def test_moment_row_offsets_find_the_true_cop_course() -> None:
     before = mean_error(res)
     offsets = gr.foot_cop_offsets(res)
     after = mean_error(gr.estimate(b, t, q, qd, qdd, iv, cop="rolling", cop_offset=offsets))
+    # before: 10 cm (a discrimination threshold of 1 cm); after: zero to round-off where the
+    # plan's single-support frames are the truth's (foot_r, 2e-17 m), 0.37 mm for foot_l,
+    # whose plan has edge frames the truth has not; 2 mm is not derived (regression guard)
     assert max(abs(v) for v in before.values()) > 0.01
+    print(f"\nmean single-support COP error per foot: before {before}, after {after}")
     assert max(abs(v) for v in after.values()) < 0.002
