@@ -71,7 +71,8 @@ def test_segments_without_a_sample_take_the_model_kinematics() -> None:
            for k, rs in enumerate(readings)]
     res = total_force(b, some, q, qd, qdd, rds)
     assert "shank_r" not in res.measured
-    assert res.measured["foot_r"] == pytest.approx(0.5, abs=0.01)
+    # every other frame: half of them, to one frame of an odd count
+    assert res.measured["foot_r"] == pytest.approx(0.5, abs=1.0 / len(readings) + 1e-12)
     assert np.all(np.abs(res.force - truth).max(axis=0) < TOL_N)
 
 
@@ -88,6 +89,7 @@ def test_doubly_differentiated_translation_does_not_enter() -> None:
     assert np.all(np.abs(res.force - truth).max(axis=0) < TOL_N)
     dyn = np.array([gr.frame_wrench(b, q[k], qd[k], bad[k])[1][:2] for k in range(len(q))])
     mass = 65.0
+    # expected M x 1 m/s^2 RMS; half of it: a discrimination threshold, not a bound
     assert np.sqrt(np.mean((dyn[:, 1] - truth[:, 2]) ** 2)) > 0.5 * mass
 
 
