@@ -210,4 +210,6 @@ def test_markers_live_equals_offline_causal(rclpy_context, live):
         f"{np.rad2deg(diff[near].max()):.1f} deg in or <0.1 s after a gap, "
         f"{np.rad2deg(diff[~near].max()):.3f} deg elsewhere"
     )
+    # 0.5 deg: not derived (regression guard; the causal filter's convergence after a gap
+    # has no stated time constant here)
     assert np.rad2deg(diff[~near].max()) < 0.5
