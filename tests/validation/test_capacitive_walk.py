@@ -144,6 +144,7 @@ def test_belts_brought_in_step() -> None:
         lag = opensense.belt_lag(left, right)
         assert lag == expect
         if lag:
+            # a threshold for "rises" (0.2 of the median total), not derived
             assert total_min([right.advanced(lag), left]) > total_min([right, left]) + 0.2
 
 
@@ -172,6 +173,24 @@ def test_rolling_cop_beats_the_moment_row(reports: dict, sub: str) -> None:
     for s in "rl":
         assert new[f"cop_rmse_cm_{s}"] < old[f"cop_rmse_cm_{s}"]
         assert new[f"fore_aft_rmse_bw_{s}"] < old[f"fore_aft_rmse_bw_{s}"]
+
+
+@pytest.mark.parametrize("sub", sorted(SUBJECTS))
+def test_rolling_cop_advances_along_the_foot(reports: dict, sub: str) -> None:
+    """Through each single support the belts' COP moves forward relative to the estimated
+    heel (the oracle: measured, not modelled); the rolling COP must move with it. A COP fixed
+    on the foot moves relative to the heel only as the foot pitches: 0.3 x 27 cm x
+    (1 - cos 10 deg) = 0.1 cm. Bound: at least half the belts' mean advance (the template is
+    a median over subjects 01-03's stances, flatter than one stance), and the belts' advance
+    itself at least 2 cm (a few cm is the midfoot's length, rolled over in single support).
+    """
+    f = reports[sub][0].figures
+    for s in "rl":
+        est, belts = f[f"cop_advance_cm_{s}"], f[f"cop_advance_belts_cm_{s}"]
+        print(f"subject {sub} {s}: COP advance over {f[f'cop_advance_n_{s}']:.0f} single "
+              f"supports: estimated {est:.1f} cm, belts {belts:.1f} cm")
+        assert belts >= 2.0
+        assert est >= 0.5 * belts
 
 
 @pytest.mark.parametrize("sub", sorted(SUBJECTS))
@@ -349,6 +368,7 @@ def test_upside_down_start_is_detected_and_recovered(bags: dict[str, Path], good
           f"{np.round(fixed, 2)} deg with re-initialisation {resets}")
     assert locked.max() > 2 * LOCKED
     assert [s for _, s in resets] == [seg]
+    # one nis_window (0.5 s) to fill the mean, + 0.1 s: the next step's check (not derived)
     assert resets[0][0] - t0 <= 0.6
     assert fixed.max() <= LOCKED
 
@@ -435,6 +455,8 @@ def test_calibration_undoes_a_mounting_change(bags: dict[str, Path], deg: float)
     rms = [float(np.sqrt(np.mean(np.rad2deg(q - q_ref)[300:] ** 2))) for q in (q_bad, q_cal)]
     print(f"mounting turned {deg} deg: angle RMSE {rms[0]:.2f} deg uncalibrated, "
           f"{rms[1]:.2f} deg recalibrated")
+    # 0.5 deg: half the issue's 1 deg goal, a threshold, not derived (regression guard,
+    # docs/testing.md)
     assert rms[1] <= 0.5 < rms[0]
 
 
@@ -460,7 +482,8 @@ def test_accelerometer_total_force_on_real_walks(accel_reports: dict) -> None:
     feet, drops by 0.24 % BW (6.52 -> 6.29); asserted at least 0.1. Held-out 08: it moves by
     +0.05 % BW (6.38 -> 6.43, no gain), asserted within 0.2 either way. On both, the fore-aft
     force (Fx stays the dynamics') and the hip/knee torques stay within 0.05 % BW and
-    0.01 N m/kg of the dynamics' (measured: up to 0.04 and 0.01).
+    0.01 N m/kg of the dynamics' (measured: up to 0.04 and 0.01). All four figures are
+    regression guards (docs/testing.md): measured + a chosen margin, nothing derived.
     """
     def vert(f: dict) -> float:
         return float(np.mean([f[f"vertical_rmse_bw_{s}"] for s in "rl"]))
@@ -491,4 +514,6 @@ def test_process_with_the_accelerometer_total_force(bags: dict[str, Path]) -> No
     assert "foot_l 100 %" in note
     assert np.isfinite(res.tau[200:]).all()
     fz = np.array([sum(ld.force[2] for ld in f.values()) for f in res.wearable.loads])
-    assert abs(np.mean(fz) / (66.7 * 9.81) - 1.0) < 0.05  # over whole strides: body weight
+    # over whole strides the mean vertical force is body weight; 5 % is not derived (the
+    # 12 s with the standing start are not whole strides; foot_l's accelerometer reads 12.1)
+    assert abs(np.mean(fz) / (66.7 * 9.81) - 1.0) < 0.05
