@@ -92,28 +92,33 @@ def _stack(points: Sequence[_Point], n: int) -> tuple[np.ndarray, np.ndarray]:
     for i, p in enumerate(points):
         a[i, : len(p.c)], c[i, : len(p.c)] = p.a, p.c
     return a, c
+@dataclass
+class BodyReadings:
+    """Predicted readings in each sensor's body (segment) frame and their Jacobians.
 
+    Vectors (x, z) are complex ``x + iz``; Jacobian columns in filter-coordinate order.
 
-def _rot(cos: np.ndarray, sin: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """``Ry(angle) v`` for (x, z) vectors ``v`` (..., 2), angles given by cos/sin (...)."""
-    out = np.empty_like(v)
-    out[..., 0] = cos * v[..., 0] + sin * v[..., 1]
-    out[..., 1] = cos * v[..., 1] - sin * v[..., 0]
-    return out
+    - ``rate`` (S,): sagittal rate (body y; the gyro reads ``gyro_axis * rate``), d/dqd
+      is :attr:`PlanarChain.s`;
+    - ``accel`` (S,): specific force; ``d_accel`` (S, 3, N): d/dq, d/dqd, d/dqdd;
+    - ``up`` (S,): world up; ``d_up`` (S, N): d/dq;
+    - ``foot_z`` (F,): heights of the foot points; :meth:`PlanarChain.foot_row` their
+      d/dq rows.
+    """
 
-
-def _j(v: np.ndarray) -> np.ndarray:
-    """``J v`` = d/dangle of ``Ry(angle) v`` at zero: (z, -x)."""
-    out = np.empty_like(v)
-    out[..., 0] = v[..., 1]
-    out[..., 1] = -v[..., 0]
-    return out
+    rate: np.ndarray
+    accel: np.ndarray
+    d_accel: np.ndarray
+    up: np.ndarray
+    d_up: np.ndarray
+    foot_z: np.ndarray
+    foot_e: np.ndarray  # (F, K): exp(-i angle) of each foot term
 
 
 @dataclass
 class ChainReadings:
-    """Predicted readings (S, 3) and Jacobians (S, 3, N) in filter-coordinate order; the
-    foot points' heights (F,) and their d/dq rows (F, N).
+    """Predicted readings (S, 3) and Jacobians (S, 3, N) in sensor axes, filter-coordinate
+    order; the foot points' heights (F,) and d/dq rows (F, N).
     """
 
     gyro: np.ndarray
@@ -129,22 +134,32 @@ class ChainReadings:
 
 
 class PlanarChain:
-    """The sensors of an :class:`ImuModel` and some foot frames as planar chain terms."""
+    """The sensors of an :class:`ImuModel` and some foot frames as planar chain terms.
+
+    A planar rotation ``Ry(angle)`` of an (x, z) vector is the product of ``x + iz`` with
+    ``exp(-i angle)``, and ``J`` (its derivative at zero) the product with ``-i``.
+    """
 
     def __init__(self, sensors: Sequence[_Point], feet: Sequence[_Point], base: np.ndarray,
                  n: int) -> None:
         """Use :meth:`build`."""
         self.n = n
-        self.base = base  # (2, N): root translations
-        self.a, self.c = _stack(sensors, n)
-        self.jc = _j(self.c)
+        a, c = _stack(sensors, n)
+        self.a = a  # (S, K, N) angle rows of the terms
+        self.ac = a.astype(complex)
+        self.c = c[..., 0] + 1j * c[..., 1]  # (S, K) offsets
+        self.jc = -1j * self.c
         self.s = np.array([p.s for p in sensors])  # (S, N) body angle rows
-        self.rel = self.a - self.s[:, None, :]  # rows of the angles relative to the body
+        self.base = base[0] + 1j * base[1]  # (N,) root translations
         rt = np.array([p.rot.T for p in sensors])  # body -> sensor axes
+        self.rot = np.swapaxes(rt, 1, 2)  # sensor -> body axes
         self.m2 = rt[:, :, [0, 2]]  # (S, 3, 2): (x, z) in the body -> sensor axes
         self.gyro_axis = rt[:, :, 1]  # (S, 3): sensor-axes direction of body y
-        self.fa, self.fc = _stack(feet, n)
-        self.fjc = _j(self.fc)
+        fa, fc = _stack(feet, n)
+        self.fa = fa
+        self.fc = fc[..., 0] + 1j * fc[..., 1]
+        self._coef = np.empty((len(sensors), 3, a.shape[1]), complex)
+        self._coef[:, 0] = self.jc
 
     @classmethod
     def build(cls, imu: ImuModel, coordinates_index: Sequence[int],
@@ -164,38 +179,47 @@ class PlanarChain:
             return None
         return cls(sensors, foot, base, n)  # type: ignore[arg-type]
 
+    def body(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> BodyReadings:
+        """Readings and Jacobians in body axes at filter-order ``q, v, a``."""
+        ang = self.a @ np.stack([q, v, a], axis=1)  # (S, K, 3) term angles, rates, accels
+        sv = self.s @ np.stack([q, v], axis=1)  # (S, 2) body angle and rate
+        e = np.exp(-1j * (ang[..., 0] - sv[:, 0:1]))  # Ry(term angle - body angle)
+        w = ang[..., 1]
+        # Classical acceleration in body axes: terms Ry(rel) (J c phi'' - c phi'^2), plus
+        # the root's B q'' and gravity rotated into the body (Ry(-body angle)).
+        term = self.jc * ang[..., 2] - self.c * (w * w)
+        eb = np.exp(1j * sv[:, 0])
+        body = eb * (self.base @ a + 1j * GRAVITY)
+        coef = self._coef
+        coef[:, 1] = -2.0 * self.c * w
+        coef[:, 2] = -1j * term
+        coef *= e[:, None, :]
+        accel = coef[:, 2].sum(axis=1) * 1j + body
+        d = coef @ self.ac  # (S, 3, N): d/dqdd, d/dqd, d/dq (the last with the full rows)
+        d[:, 0] += eb[:, None] * self.base
+        # d/dq: terms' rows are relative to the body angle; the gravity part turns with it.
+        d[:, 2] -= (coef[:, 2].sum(axis=1) - 1j * body)[:, None] * self.s
+        coef[:, 0] = self.jc  # restore the constant row
+        fe = np.exp(-1j * (self.fa @ q))
+        foot_z = (fe * self.fc).sum(axis=1).imag + self.base.imag @ q
+        return BodyReadings(sv[:, 1], accel, d[:, ::-1], 1j * eb, -eb[:, None] * self.s,
+                            foot_z, fe)
+
+    def foot_row(self, r: BodyReadings, i: int) -> np.ndarray:
+        """d/dq of foot point ``i``'s height."""
+        return ((r.foot_e[i] * -1j * self.fc[i]) @ self.fa[i]).imag + self.base.imag
+
     def evaluate(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> ChainReadings:
-        """Readings and Jacobians at filter-order ``q, v, a``."""
-        phi, w, al = self.a @ q, self.a @ v, self.a @ a  # (S, K) term angles and rates
-        ps, ws = self.s @ q, self.s @ v  # (S,) body angles and rates
-        rel = phi - ps[:, None]
-        cr, sr = np.cos(rel), np.sin(rel)
-        # Classical acceleration in body (x, z) axes: terms Ry(rel) (J c phi'' - c phi'^2)
-        # plus the root's B q'' and gravity rotated into the body.
-        term = self.jc * al[..., None] - self.c * (w * w)[..., None]
-        cs, ss = np.cos(ps), np.sin(ps)
-        lift = self.base @ a
-        lift[1] += GRAVITY
-        body = _rot(cs, -ss, np.broadcast_to(lift, (len(ps), 2)))  # Ry(-phi_s) (B q'' + g)
-        f2 = _rot(cr, sr, term).sum(axis=1) + body
-        dfa = np.einsum("skc,skn->scn", _rot(cr, sr, self.jc), self.a)
-        dfa += _rot(cs[:, None], -ss[:, None], np.broadcast_to(self.base.T, (len(ps), self.n, 2))
-                    ).transpose(0, 2, 1)
-        dfv = np.einsum("skc,skn->scn", _rot(cr, sr, -2.0 * self.c * w[..., None]), self.a)
-        dfq = np.einsum("skc,skn->scn", _rot(cr, sr, _j(term)), self.rel)
-        dfq -= _j(body)[:, :, None] * self.s[:, None, :]
+        """The readings of :class:`ImuModel` (sensor axes) and Jacobians, from :meth:`body`."""
+        r = self.body(q, v, a)
         m2 = self.m2
-        up2 = np.stack([-ss, cs], axis=1)
-        dup2 = -np.stack([cs, ss], axis=1)[:, :, None] * self.s[:, None, :]
-        gyro = self.gyro_axis * ws[:, None]
-        dg_v = self.gyro_axis[:, :, None] * self.s[:, None, :]
-        fphi = self.fa @ q
-        fcos, fsin = np.cos(fphi), np.sin(fphi)
-        foot_z = (fcos * self.fc[..., 1] - fsin * self.fc[..., 0]).sum(axis=1) + self.base[1] @ q
-        foot_jz = np.einsum("fk,fkn->fn", fcos * self.fjc[..., 1] - fsin * self.fjc[..., 0],
-                            self.fa) + self.base[1]
+
+        def axes(z: np.ndarray) -> np.ndarray:  # (S, ...) complex -> (S, 3, ...) sensor axes
+            return np.einsum("sij,sj...->si...", m2, np.stack([z.real, z.imag], axis=1))
+
+        dq, dv, da = (axes(r.d_accel[:, k]) for k in range(3))
+        feet = np.array([self.foot_row(r, i) for i in range(len(r.foot_z))])
         return ChainReadings(
-            gyro, dg_v, np.einsum("sij,sj->si", m2, f2),
-            m2 @ dfq, m2 @ dfv, m2 @ dfa, np.einsum("sij,sj->si", m2, up2), m2 @ dup2,
-            foot_z, foot_jz,
+            self.gyro_axis * r.rate[:, None], self.gyro_axis[:, :, None] * self.s[:, None, :],
+            axes(r.accel), dq, dv, da, axes(r.up), axes(r.d_up), r.foot_z, feet,
         )
