@@ -138,10 +138,13 @@ class InnovationMonitor:
     stamp, one column per sensor (NaN where a sensor gave no value).
     """
 
-    def __init__(self, window: float, gap: float = 0.1) -> None:
-        """Keep ``window`` s of per-sensor NIS values."""
+    def __init__(self, window: float, gap: float = 0.1, bound: float = np.inf) -> None:
+        """Keep ``window`` s of per-sensor NIS values; ``bound`` the divergence bound of
+        :meth:`exceeds`.
+        """
         self.window = window
         self.gap = gap
+        self.bound = bound
         self.clear(-np.inf)
 
     def clear(self, t: float) -> None:
@@ -151,6 +154,7 @@ class InnovationMonitor:
         self._t = np.empty(64)
         self._v = np.full((64, 0), np.nan)
         self._lo = self._hi = 0  # rows in the window: [lo, hi)
+        self._high = 0  # values above the bound in rows [lo, hi)
         self._last = np.empty(0)  # last stamp per sensor
         self._from = np.empty(0)  # start of each sensor's current run
         self.since = t  # the last (re-)initialisation
@@ -180,14 +184,24 @@ class InnovationMonitor:
             self._t[self._hi] = t
             self._v[self._hi] = np.nan
             self._hi += 1
-        self._v[self._hi - 1, cols] = values
+        row = self._v[self._hi - 1]
+        self._high += int((values > self.bound).sum()) - int((row[cols] > self.bound).sum())
+        row[cols] = values
         fresh = t - self._last[cols] > self.gap
         self._from[cols[fresh]] = t
         self._last[cols] = t
         lo, ts = self._lo, self._t
         while lo < self._hi and ts[lo] <= t - self.window:
+            if self._high:
+                self._high -= int((self._v[lo] > self.bound).sum())
             lo += 1
         self._lo = lo
+
+    def exceeds(self, t: float) -> bool:
+        """Whether a sensor's window mean (:meth:`mean_array`) is above the bound: only
+        computed when a value in the window is.
+        """
+        return bool(self._high) and bool(np.any(self.mean_array(t) > self.bound))
 
     def _compact(self) -> None:
         """Move the window's rows to the front, growing the arrays when it fills them."""
@@ -300,7 +314,8 @@ class _Rows:
     """The measurement layout of one presence pattern (which fields each sensor gave)."""
 
     index: np.ndarray  # rows of the full measurement used, in order
-    r_mat: np.ndarray  # their noise covariance (diagonal)
+    r: np.ndarray  # their noise variances
+    r_mat: np.ndarray  # np.diag(r)
     tested: np.ndarray  # (B, d) rows (of the used ones) of each monitored sensor block
     sensors: list[str]  # segment of each block
     srow: np.ndarray  # (B,) sensor index of each block
@@ -377,9 +392,9 @@ class ChainEKF:
             self._hjac[w * S + 1 + e, j] = 1.0
         self._hist_obj = _History(nx, self._model)
         self.keep_history = False  # set before the first step to allow :meth:`smooth`
-        self.monitor = InnovationMonitor(settings.nis_window)
+        self.monitor = InnovationMonitor(settings.nis_window, bound=settings.nis_bound)
         self._health = ChainHealth(0.0, {}, settings.nis_bound)
-        self._health_at: tuple[float, np.ndarray] | None = None  # built lazily from these
+        self._health_at: float | None = None  # stamp of the step to build it from
         self.reset_times: list[tuple[float, str]] = []  # (t, sensor) of each re-initialisation
 
     @property
@@ -391,7 +406,8 @@ class ChainEKF:
     def health(self) -> ChainHealth:
         """Innovation consistency after the last step."""
         if self._health_at is not None:
-            t, nis = self._health_at
+            t = self._health_at
+            nis = self.monitor.mean_array(t)
             h = self._health
             names = self.monitor.names
             self._health = ChainHealth(t, dict(zip(names, nis.tolist(), strict=True)), h.bound,
@@ -479,7 +495,7 @@ class ChainEKF:
         for e, (_, std) in enumerate(self._extra):
             rows.append(base + 1 + e)
             r.append(std**2)
-        lay = _Rows(np.array(rows, dtype=np.intp), np.diag(r),
+        lay = _Rows(np.array(rows, dtype=np.intp), np.array(r), np.diag(r),
                     np.array(tested, dtype=np.intp).reshape(len(tested), -1), sensors,
                     np.array(srow, dtype=np.intp), np.array(perp, dtype=np.intp),
                     np.array(perp_var))
@@ -604,7 +620,7 @@ class ChainEKF:
             self.P = (f @ self.P) @ f.T + q
             self._t = t
         z, h, jac, lay = self._measure(self.x, readings)
-        self._update(z, h, jac, lay.r_mat)
+        self._update(z, h, jac, lay)
         n = self._n
         ang = self.x[2:n]  # a pose a full turn away is the same pose: angles in [-pi, pi)
         self.x[2:n] = (ang + np.pi) % (2 * np.pi) - np.pi
@@ -614,16 +630,16 @@ class ChainEKF:
             self._hist_obj.append(t, dt, self.x, self.P)
         return self._estimate(t, self.x, self.P)
 
-    def _update(self, z: np.ndarray, h: np.ndarray, jac: np.ndarray, r: np.ndarray) -> None:
-        """The update of filterpy's ``ExtendedKalmanFilter`` (Joseph form)."""
+    def _update(self, z: np.ndarray, h: np.ndarray, jac: np.ndarray, lay: _Rows) -> None:
+        """The update of filterpy's ``ExtendedKalmanFilter`` (Joseph form; R diagonal)."""
         p = self.P
         pht = p @ jac.T
-        self.S = jac @ pht + r
+        self.S = jac @ pht + lay.r_mat
         k = pht @ np.linalg.inv(self.S)
         self.y = z - h
         self.x = self.x + k @ self.y
         ikh = self._eye - k @ jac
-        self.P = (ikh @ p) @ ikh.T + (k @ r) @ k.T
+        self.P = (ikh @ p) @ ikh.T + (k * lay.r) @ k.T
 
     def _check(self, t: float, lay: _Rows) -> bool:
         """Add this step's NIS per sensor to the monitor; True when one has diverged."""
@@ -632,19 +648,13 @@ class ChainEKF:
             tested = lay.tested
             yb = self.y[tested]
             sb = self.S[tested[:, :, None], tested[:, None, :]]
-            if self._planar is None:
-                quad = np.einsum("bi,bi->b", yb, np.linalg.solve(sb, yb[..., None])[..., 0])
-            else:  # the 2 x 2 body-axes block, plus the body-y row (its own variance)
-                a, c, d = sb[:, 0, 0], sb[:, 0, 1], sb[:, 1, 1]
-                y0, y1 = yb[:, 0], yb[:, 1]
-                quad = (d * y0 * y0 - 2.0 * c * y0 * y1 + a * y1 * y1) / (a * d - c * c)
+            quad = (yb * np.linalg.solve(sb, yb[..., None])[..., 0]).sum(axis=1)
+            if self._planar is not None:  # plus the body-y row (its own variance)
                 yp = self._perp[lay.srow, lay.perp]
-                quad = quad + yp * yp / lay.perp_var
+                quad += yp * yp / lay.perp_var
             mon.add_many(t, mon.columns(lay.sensors), quad / 3.0)
-        means = mon.mean_array(t)
-        self._health_at = (t, means)
-        bound = self._health.bound
-        if not np.any(means > bound):
+        self._health_at = t
+        if not mon.exceeds(t):
             return False
         h = self.health
         sensor = h.worst[0]
@@ -690,17 +700,10 @@ class ChainEKF:
         return out[::-1]
 
     def _estimate(self, t: float, x: np.ndarray, p: np.ndarray) -> Estimate:
-        N = self._n
-        var = np.diag(p)
-        return Estimate(
-            t,
-            x[:N].copy(),
-            x[N : 2 * N].copy(),
-            x[2 * N : 3 * N].copy(),
-            var[:N].copy(),
-            var[N : 2 * N].copy(),
-            var[2 * N : 3 * N].copy(),
-        )
+        n3 = 3 * self._n
+        xs = x[:n3].reshape(3, -1).copy()
+        vs = p.diagonal()[:n3].reshape(3, -1).copy()
+        return Estimate(t, xs[0], xs[1], xs[2], vs[0], vs[1], vs[2])
 
 
 _BODY_ROWS = np.array([1, 3, 5, 6, 8])  # gyro y; accel x, z; up x, z of (3, 3) body readings

@@ -85,13 +85,6 @@ def _point(model: pin.Model, fid: int, col: dict[int, int], n: int,
     return _Point(np.array(rows), np.array(offs, float), phi, frame.placement.rotation.copy())
 
 
-def _stack(points: Sequence[_Point], n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Angle rows (P, K, N) and offsets (P, K, 2), zero-padded to the longest chain."""
-    k = max(len(p.c) for p in points)
-    a, c = np.zeros((len(points), k, n)), np.zeros((len(points), k, 2))
-    for i, p in enumerate(points):
-        a[i, : len(p.c)], c[i, : len(p.c)] = p.a, p.c
-    return a, c
 @dataclass
 class BodyReadings:
     """Predicted readings in each sensor's body (segment) frame and their Jacobians.
@@ -112,7 +105,7 @@ class BodyReadings:
     up: np.ndarray
     d_up: np.ndarray
     foot_z: np.ndarray
-    foot_e: np.ndarray  # (F, K): exp(-i angle) of each foot term
+    foot_e: np.ndarray  # exp(-i angle) of each foot term (flat)
 
 
 @dataclass
@@ -144,22 +137,31 @@ class PlanarChain:
                  n: int) -> None:
         """Use :meth:`build`."""
         self.n = n
-        a, c = _stack(sensors, n)
-        self.a = a  # (S, K, N) angle rows of the terms
-        self.ac = a.astype(complex)
-        self.c = c[..., 0] + 1j * c[..., 1]  # (S, K) offsets
+        ns = len(sensors)
+        rows = np.concatenate([p.a for p in sensors])  # (T, N): every sensor term, flat
+        self.c = np.concatenate([p.c[:, 0] + 1j * p.c[:, 1] for p in sensors])  # (T,) offsets
         self.jc = -1j * self.c
+        owner = np.repeat(np.arange(ns), [len(p.c) for p in sensors])
+        self.group = (owner[None, :] == np.arange(ns)[:, None]).astype(complex)  # (S, T)
         self.s = np.array([p.s for p in sensors])  # (S, N) body angle rows
         self.base = base[0] + 1j * base[1]  # (N,) root translations
+        frows = np.concatenate([p.a for p in feet])
+        self.fc = np.concatenate([p.c[:, 0] + 1j * p.c[:, 1] for p in feet])
+        fowner = np.repeat(np.arange(len(feet)), [len(p.c) for p in feet])
+        self.fgroup = (fowner[None, :] == np.arange(len(feet))[:, None]).astype(float)
+        self._fslices = [np.flatnonzero(fowner == i) for i in range(len(feet))]
+        self.frows = frows
+        self._t = t = len(rows)
+        # Phases: term angles relative to their body, minus the body angles, foot terms;
+        # rates: the terms' and the bodies'.
+        self._phase_rows = np.concatenate([rows - self.s[owner], -self.s, frows])
+        self._rate_rows = np.concatenate([rows, self.s])
+        self._rows_c = rows.astype(complex)[:, None, :]  # (T, 1, N)
+        self._coef = np.empty((t, 3), complex)
         rt = np.array([p.rot.T for p in sensors])  # body -> sensor axes
         self.rot = np.swapaxes(rt, 1, 2)  # sensor -> body axes
         self.m2 = rt[:, :, [0, 2]]  # (S, 3, 2): (x, z) in the body -> sensor axes
         self.gyro_axis = rt[:, :, 1]  # (S, 3): sensor-axes direction of body y
-        fa, fc = _stack(feet, n)
-        self.fa = fa
-        self.fc = fc[..., 0] + 1j * fc[..., 1]
-        self._coef = np.empty((len(sensors), 3, a.shape[1]), complex)
-        self._coef[:, 0] = self.jc
 
     @classmethod
     def build(cls, imu: ImuModel, coordinates_index: Sequence[int],
@@ -181,33 +183,37 @@ class PlanarChain:
 
     def body(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> BodyReadings:
         """Readings and Jacobians in body axes at filter-order ``q, v, a``."""
-        ang = self.a @ np.stack([q, v, a], axis=1)  # (S, K, 3) term angles, rates, accels
-        sv = self.s @ np.stack([q, v], axis=1)  # (S, 2) body angle and rate
-        e = np.exp(-1j * (ang[..., 0] - sv[:, 0:1]))  # Ry(term angle - body angle)
-        w = ang[..., 1]
+        return self.body_x(np.concatenate([q, v, a]))
+
+    def body_x(self, x: np.ndarray) -> BodyReadings:
+        """:meth:`body` of a state whose first entries are ``q, v, a``."""
+        n, t, ns = self.n, self._t, len(self.s)
+        e_all = np.exp(-1j * (self._phase_rows @ x[:n]))
+        e, eb, fe = e_all[:t], e_all[t : t + ns], e_all[t + ns :]  # eb: exp(+i body angle)
+        rates = self._rate_rows @ x[n : 3 * n].reshape(2, n).T  # (T + S, 2): rate, accel
+        w, al, ws = rates[:t, 0], rates[:t, 1], rates[t:, 0]
         # Classical acceleration in body axes: terms Ry(rel) (J c phi'' - c phi'^2), plus
         # the root's B q'' and gravity rotated into the body (Ry(-body angle)).
-        term = self.jc * ang[..., 2] - self.c * (w * w)
-        eb = np.exp(1j * sv[:, 0])
-        body = eb * (self.base @ a + 1j * GRAVITY)
-        coef = self._coef
+        term = self.jc * al - self.c * (w * w)
+        coef = self._coef  # per term: d/dq (before the body part), d/dqd, d/dqdd
+        coef[:, 0] = -1j * term
         coef[:, 1] = -2.0 * self.c * w
-        coef[:, 2] = -1j * term
-        coef *= e[:, None, :]
-        accel = coef[:, 2].sum(axis=1) * 1j + body
-        d = coef @ self.ac  # (S, 3, N): d/dqdd, d/dqd, d/dq (the last with the full rows)
-        d[:, 0] += eb[:, None] * self.base
-        # d/dq: terms' rows are relative to the body angle; the gravity part turns with it.
-        d[:, 2] -= (coef[:, 2].sum(axis=1) - 1j * body)[:, None] * self.s
-        coef[:, 0] = self.jc  # restore the constant row
-        fe = np.exp(-1j * (self.fa @ q))
-        foot_z = (fe * self.fc).sum(axis=1).imag + self.base.imag @ q
-        return BodyReadings(sv[:, 1], accel, d[:, ::-1], 1j * eb, -eb[:, None] * self.s,
-                            foot_z, fe)
+        coef[:, 2] = self.jc
+        coef *= e[:, None]
+        body = eb * (self.base @ x[2 * n : 3 * n] + 1j * GRAVITY)
+        d = (self.group @ (coef[:, :, None] * self._rows_c).reshape(t, 3 * n)).reshape(ns, 3, n)
+        gq = self.group @ coef[:, 0]
+        accel = 1j * gq + body
+        d[:, 2] += eb[:, None] * self.base
+        # d/dq: terms' angles are relative to the body angle; gravity turns with the body.
+        d[:, 0] -= (gq - 1j * body)[:, None] * self.s
+        foot_z = (self.fgroup @ (fe * self.fc)).imag + self.base.imag @ x[:n]
+        return BodyReadings(ws, accel, d, 1j * eb, -eb[:, None] * self.s, foot_z, fe)
 
     def foot_row(self, r: BodyReadings, i: int) -> np.ndarray:
         """d/dq of foot point ``i``'s height."""
-        return ((r.foot_e[i] * -1j * self.fc[i]) @ self.fa[i]).imag + self.base.imag
+        sl = self._fslices[i]
+        return ((r.foot_e[sl] * -1j * self.fc[sl]) @ self.frows[sl]).imag + self.base.imag
 
     def evaluate(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> ChainReadings:
         """The readings of :class:`ImuModel` (sensor axes) and Jacobians, from :meth:`body`."""
