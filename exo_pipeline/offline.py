@@ -53,6 +53,7 @@ from exo_sensors.joint_filter import Estimate, butterworth_states
 JOINT_STATE = topics.JOINT_STATE_MSG
 ESTIMATE = topics.ESTIMATE_MSG
 WRENCH = topics.WRENCH_MSG
+IMU = topics.IMU_MSG
 TORQUE_NAMES = JOINTS + BASE  # joints first; pelvis entries are the residual forces/moment
 
 
@@ -181,9 +182,14 @@ def _load_sensor_trial(
     upstream: list[Estimate] | None,
     sensors: SensorInputs,
 ) -> Trial:
-    """:func:`load_trial` for IMU or marker kinematics: message by message, in bag order."""
+    """:func:`load_trial` for IMU or marker kinematics: IMU and plate topics decoded at
+    array speed (a topic that does not pass whole goes message by message), markers message
+    by message in bag order.
+    """
     guard = StampGuard()
     ignored: dict[str, int] = {}
+    if sensors.imu is not None:
+        return _load_imu_trial(bag, cfg, stats, plates, upstream, sensors)
     for m in read_bag(bag):
         if sensors.accept(m):
             continue
@@ -207,6 +213,64 @@ def _load_sensor_trial(
     t_s, z_s, imu_trial = sensors.finish(cfg.biped())
     jumps = sensors.markers.restarts if sensors.markers is not None else {}
     return Trial(t_s, z_s, upstream, plates, stats, ignored, imu_trial, restarts=jumps)
+
+
+def _load_imu_trial(
+    bag: str | Path,
+    cfg: PipelineConfig,
+    stats: InputStats,
+    plates: dict[str, PlateBuffer],
+    upstream: list[Estimate] | None,
+    sensors: SensorInputs,
+) -> Trial:
+    """:func:`_load_sensor_trial` for IMU kinematics, topic by topic."""
+    imu = sensors.imu
+    assert imu is not None
+    guard = StampGuard()
+    ignored: dict[str, int] = {}
+    raw_topics = read_topics(bag)
+    while raw_topics:
+        rt = raw_topics.pop(0)  # each topic's records freed once used
+        topic, msgtype = rt.topic, rt.msgtype
+        if msgtype == IMU and topic.startswith(topics.IMU_PREFIX):
+            arrays = rt.decode()
+            if not arrays.rest.size and imu.add_many(topic, rt.stamps(arrays),
+                                                     rt.log_ns[arrays.index], arrays.fields):
+                continue
+            for m in rt.messages():
+                imu.add(m.topic, m.stamp, m.msg, m.log_ns)
+        elif upstream is not None and topic == cfg.kinematics_topic:
+            for m in rt.messages():
+                est = upstream_estimate(m.msg, m.stamp, guard, stats, topic)
+                if est is not None:
+                    upstream.append(est)
+        elif msgtype == WRENCH and (plate := topics.forceplate_of_topic(topic)) is not None:
+            if plate not in plates:
+                stats.received[topic] += len(rt)
+                stats.reject(
+                    topic, f"plate {plate!r} has no pose in config (forceplates.{plate})",
+                    len(rt),
+                )
+                _check_decodes(rt)
+                continue
+            arrays = rt.decode()
+            if not arrays.rest.size:
+                f = arrays.fields
+                wrench = np.column_stack([f[f"wrench.{v}.{a}"] for v in ("force", "torque")
+                                          for a in "xyz"])
+                plates[plate].add_many(rt.stamps(arrays), wrench)
+                continue
+            for m in rt.messages():
+                w = m.msg.wrench
+                plates[plate].add(
+                    m.stamp, (w.force.x, w.force.y, w.force.z),
+                    (w.torque.x, w.torque.y, w.torque.z),
+                )
+        else:
+            ignored[topic] = ignored.get(topic, 0) + len(rt)
+            _check_decodes(rt)
+    t_s, z_s, imu_trial = sensors.finish(cfg.biped())
+    return Trial(t_s, z_s, upstream, plates, stats, ignored, imu_trial)
 
 
 def estimate_states(

@@ -11,9 +11,9 @@ joint filter, as joint states would.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, overload
 
 import numpy as np
 
@@ -123,28 +123,72 @@ def _vec(v: Any) -> np.ndarray:
 
 
 @dataclass
+class _SensorSamples:
+    """The used samples of one sensor, as arrays once gathered (NaN rows: field absent)."""
+
+    t: list[np.ndarray] = field(default_factory=list)
+    order: list[np.ndarray] = field(default_factory=list)  # bag time (ns) of each
+    gyro: list[np.ndarray] = field(default_factory=list)
+    accel: list[np.ndarray] = field(default_factory=list)
+    quat: list[np.ndarray] = field(default_factory=list)
+
+    def add(self, t: np.ndarray, order: np.ndarray, gyro: np.ndarray, accel: np.ndarray,
+            quat: np.ndarray) -> None:
+        """Samples (n,) with their fields (n, 3), (n, 3), (n, 4)."""
+        self.t.append(t)
+        self.order.append(order)
+        self.gyro.append(gyro)
+        self.accel.append(accel)
+        self.quat.append(quat)
+
+
+def _none_as_nan(v: np.ndarray | None, n: int) -> np.ndarray:
+    """``v``, or ``n`` NaN when it is None."""
+    return np.full(n, np.nan) if v is None else v
+
+
+@dataclass
 class ImuCollector:
     """Validates ``/imu/<segment>`` messages; groups them into fusion steps."""
 
     stats: InputStats
     segments: set[str] | None  # mounted segments (None: accept any known segment)
     guards: dict[str, StampGuard] = field(default_factory=dict)
-    samples: list[tuple[float, str, ImuReading]] = field(default_factory=list)
     reject_implausible: bool = False  # reject samples beyond plausibility's IMU ranges
     accel_norms: dict[str, list[float]] = field(default_factory=dict)  # sum, count per segment
+    sensors: dict[str, _SensorSamples] = field(default_factory=dict)  # by segment, first seen
 
-    def add(self, topic: str, t: float, msg: Any) -> None:
-        """Validate one Imu message (used or counted as rejected)."""
+    def _segment(self, topic: str, n: int = 1) -> str | None:
+        """The topic's segment, or None with its samples rejected."""
         st = self.stats
-        st.received[topic] += 1
         seg = topics.segment_of_imu_topic(topic) or ""
         trunk = seg in TRUNK_SEGMENT_JOINT and self.segments is not None and seg in self.segments
         if seg not in topics.IMU_SEGMENTS and not trunk:
-            st.reject(topic, "unknown segment")
-            return
+            st.reject(topic, "unknown segment", n)
+            return None
         if self.segments is not None and seg not in self.segments:
-            st.reject(topic, f"no mounting in config (sensors.imu.{seg})")
-            return
+            st.reject(topic, f"no mounting in config (sensors.imu.{seg})", n)
+            return None
+        return seg
+
+    def add(self, topic: str, t: float, msg: Any, order: int = 0) -> None:
+        """Validate one Imu message (used or counted as rejected) and keep it; ``order``: its
+        bag time (ns), which orders samples of equal stamps.
+        """
+        r = self.validate(topic, t, msg)
+        if r is not None:
+            seg = topics.segment_of_imu_topic(topic) or ""
+            self.sensors.setdefault(seg, _SensorSamples()).add(
+                np.array([t]), np.array([order], np.int64), _none_as_nan(r.gyro, 3)[None],
+                _none_as_nan(r.accel, 3)[None], _none_as_nan(r.orientation, 4)[None])
+
+    def validate(self, topic: str, t: float, msg: Any) -> ImuReading | None:
+        """Validate one Imu message: its reading when used, None when rejected (counted)."""
+        st = self.stats
+        st.received[topic] += 1
+        seg = self._segment(topic)
+        if seg is None:
+            return None
         gyro = None if _flagged(msg.angular_velocity_covariance) else _vec(msg.angular_velocity)
         accel = (
             None if _flagged(msg.linear_acceleration_covariance) else _vec(msg.linear_acceleration)
@@ -164,34 +208,184 @@ class ImuCollector:
             accel = None
         if gyro is None and accel is None:
             st.reject(topic, "neither angular velocity nor acceleration usable")
-            return
+            return None
         outside = plausibility.imu_outside(gyro, accel)
         if outside:
             if self.reject_implausible:
                 st.reject(topic, outside)
-                return
+                return None
             st.notes[f"{topic}: {outside.replace('(kinematics.implausible)', '(used)')}"] += 1
         reason = self.guards.setdefault(topic, StampGuard()).check(t)
         if reason:
             st.reject(topic, reason)
-            return
+            return None
         st.used[topic] += 1
-        self.samples.append((t, seg, ImuReading(gyro, accel, quat)))
         if accel is not None:
             acc = self.accel_norms.setdefault(seg, [0.0, 0])
             acc[0] += float(np.sqrt(accel @ accel))
             acc[1] += 1
+        return ImuReading(gyro, accel, quat)
 
-    def steps(self, tolerance: float) -> list[tuple[float, dict[str, ImuReading]]]:
-        """Fusion steps of every sample in stamp order (:class:`ImuSteps`)."""
-        group = ImuSteps(tolerance)
-        out: list[tuple[float, dict[str, ImuReading]]] = []
-        for t, seg, r in sorted(self.samples, key=lambda s: s[0]):
-            out += [(st, readings) for st, readings, _ in group.add(t, seg, r)]
-        last = group.flush()
-        if last is not None:
-            out.append(last[:2])
-        return out
+    def add_many(self, topic: str, t: np.ndarray, order: np.ndarray,
+                 fields: Mapping[str, np.ndarray]) -> bool:
+        """:meth:`add` over a whole topic at once (``fields``: the decoded Imu arrays):
+        True when every sample is used with the same fields present (finite values,
+        plausible, accepted stamps), else False with nothing counted (add them one by one).
+        """
+        n = t.size
+        seg = topics.segment_of_imu_topic(topic) or ""
+        if not n:
+            return True
+        if not self._segment_known(seg):
+            self.stats.received[topic] += n
+            self._segment(topic, n)  # counts them rejected
+            return True
+        flags = [fields[f"{k}_covariance"][:, 0] == -1.0
+                 for k in ("angular_velocity", "linear_acceleration", "orientation")]
+        if any(f.any() and not f.all() for f in flags):
+            return False
+        gyro, accel, quat = (
+            None if f[0] else np.column_stack([fields[f"{k}.{a}"] for a in axes])
+            for f, k, axes in zip(flags, ("angular_velocity", "linear_acceleration",
+                                          "orientation"), ("xyz", "xyz", "xyzw"), strict=True))
+        for v in (gyro, accel, quat):
+            if v is not None and not np.all(np.isfinite(v)):
+                return False
+        if gyro is None and accel is None:
+            return False
+        if quat is not None and np.any(np.abs(np.linalg.norm(quat, axis=1) - 1.0) > 1e-3):
+            return False
+        if gyro is not None and np.any(np.einsum("ij,ij->i", gyro, gyro)
+                                       > plausibility.MAX_GYRO**2):
+            return False
+        if accel is not None and np.any(np.einsum("ij,ij->i", accel, accel)
+                                        > plausibility.MAX_ACCEL**2):
+            return False
+        guard = self.guards.setdefault(topic, StampGuard())
+        if not guard.accepts_all(t):
+            return False
+        st = self.stats
+        st.received[topic] += n
+        st.used[topic] += n
+        nan3 = np.full((n, 3), np.nan)
+        self.sensors.setdefault(seg, _SensorSamples()).add(
+            t.copy(), np.asarray(order, np.int64), nan3 if gyro is None else gyro,
+            nan3 if accel is None else accel, np.full((n, 4), np.nan) if quat is None else quat)
+        if accel is not None:
+            acc = self.accel_norms.setdefault(seg, [0.0, 0])
+            acc[0] = sum(np.sqrt(np.einsum("ij,ij->i", accel, accel)).tolist(), acc[0])
+            acc[1] += n
+        return True
+
+    def _segment_known(self, seg: str) -> bool:
+        """Whether a topic of ``seg`` is taken (mounted, or any known segment)."""
+        trunk = seg in TRUNK_SEGMENT_JOINT and self.segments is not None and seg in self.segments
+        if seg not in topics.IMU_SEGMENTS and not trunk:
+            return False
+        return self.segments is None or seg in self.segments
+
+    def steps(self, tolerance: float) -> ImuStepList:
+        """Fusion steps of every sample in stamp order (:class:`ImuSteps`; samples of equal
+        stamps in bag order, then by sensor).
+        """
+        return ImuStepList.group(self.sensors, tolerance)
+
+
+class ImuStepList(Sequence[tuple[float, dict[str, ImuReading]]]):
+    """Fusion steps kept as arrays: step ``k`` is ``(t, {segment: ImuReading})``, built when
+    asked for (the readings are views into the arrays).
+    """
+
+    def __init__(self, segments: list[str], t: np.ndarray, start: np.ndarray,
+                 seg: np.ndarray, values: np.ndarray) -> None:
+        """``t`` (M,) step stamps; samples ``start[k]:start[k + 1]`` of step k; per sample
+        its sensor index ``seg`` and ``values`` (n, 10): gyro, accel, quaternion (NaN: absent).
+        """
+        self.segments = segments
+        self.t = t
+        self.start = start
+        self.seg = seg
+        self.values = values
+        self._has = ~np.isnan(values[:, [0, 3, 6]])  # gyro, accel, orientation present
+
+    @classmethod
+    def group(cls, sensors: Mapping[str, _SensorSamples], tolerance: float) -> ImuStepList:
+        """Sort every sensor's samples by stamp and group them as :class:`ImuSteps`."""
+        names = list(sensors)
+        parts = [(np.concatenate(s.t), np.concatenate(s.order),
+                  np.concatenate([np.concatenate(s.gyro), np.concatenate(s.accel),
+                                  np.concatenate(s.quat)], axis=1))
+                 for s in sensors.values()]
+        if not parts:
+            return cls([], np.zeros(0), np.zeros(1, np.intp), np.zeros(0, np.intp),
+                       np.zeros((0, 10)))
+        t = np.concatenate([p[0] for p in parts])
+        order = np.concatenate([p[1] for p in parts])
+        seg = np.concatenate([np.full(len(p[0]), i, np.intp) for i, p in enumerate(parts)])
+        values = np.concatenate([p[2] for p in parts])
+        idx = np.lexsort((seg, order, t))
+        t, seg, values = t[idx], seg[idx], values[idx]
+        starts = []
+        pend = -np.inf
+        members = 0
+        for i, (tk, sk) in enumerate(zip(t.tolist(), seg.tolist(), strict=True)):
+            bit = 1 << sk
+            if starts and tk - pend <= tolerance and not members & bit:
+                members |= bit
+            else:
+                starts.append(i)
+                pend, members = tk, bit
+        start = np.array([*starts, len(t)], np.intp)
+        return cls(names, t[start[:-1]], start, seg, values)
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+    @property
+    def has_gyro(self) -> bool:
+        """Whether any sample carries an angular velocity."""
+        return bool(self._has[:, 0].any())
+
+    def present(self) -> set[str]:
+        """The segments with a sample."""
+        return {self.segments[i] for i in np.unique(self.seg).tolist()}
+
+    def missing_counts(self, mounted: Iterable[str]) -> dict[str, int]:
+        """Per mounted segment, the steps without it."""
+        counts = np.zeros(len(self.segments), np.int64)
+        np.add.at(counts, self.seg, 1)  # each sensor at most once a step
+        index = {s: i for i, s in enumerate(self.segments)}
+        return {s: len(self) - (int(counts[index[s]]) if s in index else 0) for s in mounted}
+
+    def _step(self, k: int) -> tuple[float, dict[str, ImuReading]]:
+        out = {}
+        v, has = self.values, self._has
+        for i in range(int(self.start[k]), int(self.start[k + 1])):
+            g, a, o = has[i]
+            row = v[i]
+            out[self.segments[self.seg[i]]] = ImuReading(row[0:3] if g else None,
+                                                         row[3:6] if a else None,
+                                                         row[6:10] if o else None)
+        return float(self.t[k]), out
+
+    @overload
+    def __getitem__(self, k: int) -> tuple[float, dict[str, ImuReading]]: ...
+
+    @overload
+    def __getitem__(self, k: slice) -> list[tuple[float, dict[str, ImuReading]]]: ...
+
+    def __getitem__(self, k: int | slice) -> Any:
+        if isinstance(k, slice):
+            return [self._step(i) for i in range(*k.indices(len(self)))]
+        if k < 0:
+            k += len(self)
+        if not 0 <= k < len(self):
+            raise IndexError(k)
+        return self._step(k)
+
+    def __iter__(self) -> Iterator[tuple[float, dict[str, ImuReading]]]:
+        for k in range(len(self)):
+            yield self._step(k)
 
 
 def note_missing(stats: InputStats, readings: Mapping[str, Any], mounted: Iterable[str]
@@ -285,14 +479,16 @@ class MarkerCollector:
 class ImuTrial:
     """IMU fusion steps of a bag and how to turn them into estimates."""
 
-    steps: list[tuple[float, dict[str, ImuReading]]]
+    steps: Sequence[tuple[float, dict[str, ImuReading]]]
     config: SensorConfig
     mounts: dict[str, Mount]
 
     def estimator(self, biped: Biped) -> Any:
         """The configured estimator (accelerometer-only when no sample carries a gyro)."""
         cfg = self.config
-        has_gyro = any(r.gyro is not None for _, rs in self.steps for r in rs.values())
+        steps = self.steps
+        has_gyro = (steps.has_gyro if isinstance(steps, ImuStepList)
+                    else any(r.gyro is not None for _, rs in steps for r in rs.values()))
         if cfg.estimator == "complementary":
             return ComplementaryFilter(biped, self.mounts, cfg.complementary)
         if cfg.estimator == "accel_only" or not has_gyro:
@@ -359,7 +555,7 @@ class SensorInputs:
     def accept(self, m: Any) -> bool:
         """Take a bag message if it is an input of this source (True when taken)."""
         if self.imu is not None and m.msgtype == IMU and m.topic.startswith(topics.IMU_PREFIX):
-            self.imu.add(m.topic, m.stamp, m.msg)
+            self.imu.add(m.topic, m.stamp, m.msg, getattr(m, "log_ns", 0))
             return True
         if (
             self.markers is not None
@@ -376,16 +572,17 @@ class SensorInputs:
             steps = self.imu.steps(self.sensors.sync_tolerance)
             mounts = self.sensors.mounts
             if not mounts:
-                segs = sorted({s for _, rs in steps for s in rs})
+                segs = sorted(steps.present())
                 mounts = default_mounts(biped, segs)
                 self.stats.notes["sensors.imu: no mountings in config, defaults used"] += 1
-            for _, readings in steps:
-                note_missing(self.stats, readings, mounts)
+            for seg, n in steps.missing_counts(mounts).items():
+                if n:  # as note_missing step by step
+                    self.stats.notes[f"{topics.imu(seg)}: fusion steps without this sensor"] += n
             for seg, (total, count) in sorted(self.imu.accel_norms.items()):
                 warn = plausibility.accel_unit_warning(topics.imu(seg), total / count)
                 if warn:
                     self.stats.notes[warn] += 1
-            t = np.array([s[0] for s in steps])
+            t = steps.t.copy()
             z = np.full((t.size, len(COORDINATES)), np.nan)
             return t, z, ImuTrial(steps, self.sensors, mounts)
         assert self.markers is not None

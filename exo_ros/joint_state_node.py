@@ -231,11 +231,9 @@ class JointStateNode(ExoNode):
         before = self.stats.counts(topic)
         try:
             t = stamp_seconds(msg.header.stamp)
-            n = len(self.imus.samples)
-            self.imus.add(topic, t, msg)
-            if len(self.imus.samples) == n:
+            reading = self.imus.validate(topic, t, msg)
+            if reading is None:
                 return  # rejected (counted)
-            _, _, reading = self.imus.samples.pop()
         except Exception as exc:  # bad input is counted, never fatal
             self.failed(topic, exc, before)
             return
