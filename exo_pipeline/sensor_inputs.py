@@ -325,7 +325,7 @@ class ImuStepList(Sequence[tuple[float, dict[str, ImuReading]]]):
         values = np.concatenate([p[2] for p in parts])
         idx = np.lexsort((seg, order, t))
         t, seg, values = t[idx], seg[idx], values[idx]
-        starts = []
+        starts: list[int] = []
         pend = -np.inf
         members = 0
         for i, (tk, sk) in enumerate(zip(t.tolist(), seg.tolist(), strict=True)):

@@ -496,7 +496,8 @@ class ChainEKF:
             rows.append(base + 1 + e)
             r.append(std**2)
         lay = _Rows(np.array(rows, dtype=np.intp), np.array(r), np.diag(r),
-                    np.array(tested, dtype=np.intp).reshape(len(tested), -1), sensors,
+                    np.array(tested, dtype=np.intp).reshape(len(tested), -1 if tested else 0),
+                    sensors,
                     np.array(srow, dtype=np.intp), np.array(perp, dtype=np.intp),
                     np.array(perp_var))
         self._layouts[key] = lay

@@ -31,7 +31,7 @@ def _axis_sign(jm: object) -> float | None:
     if name == "JointModelRY":
         return 1.0
     if name == "JointModelRevoluteUnaligned":
-        ax = np.asarray(jm.extract().axis, float)  # type: ignore[attr-defined]
+        ax = np.array(jm.extract().axis, dtype=float)  # type: ignore[attr-defined,type-var]
         if ax[0] == 0.0 and ax[2] == 0.0 and abs(ax[1]) == 1.0:
             return float(ax[1])
     return None
@@ -164,7 +164,7 @@ class PlanarChain:
         self.gyro_axis = rt[:, :, 1]  # (S, 3): sensor-axes direction of body y
 
     @classmethod
-    def build(cls, imu: ImuModel, coordinates_index: Sequence[int],
+    def build(cls, imu: ImuModel, coordinates_index: Sequence[int] | np.ndarray,
               feet: Sequence[int]) -> PlanarChain | None:
         """From ``imu``'s model: ``coordinates_index`` the velocity index of each filter
         coordinate, ``feet`` frame ids. None when the model is not a planar chain.
