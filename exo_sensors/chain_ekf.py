@@ -381,6 +381,11 @@ class ChainEKF:
         self._hjac = np.zeros((nf, nx))
         if self._planar is not None:
             hj = self._hjac[: w * S].reshape(S, w, nx)
+            self._hp = self._hfull[: w * S].reshape(S, w)
+            # views of H: accel x, z (S, 3, N: d/dq, d/dqd, d/dqdd), up x, z (S, N)
+            self._hjp = (hj[:, 1, : 3 * N].reshape(S, 3, N), hj[:, 2, : 3 * N].reshape(S, 3, N),
+                         hj[:, 3, :N], hj[:, 4, :N])
+            assert all(np.shares_memory(v, self._hjac) for v in self._hjp)
             hj[:, 0, N : 2 * N] = self._planar.s
             for i in range(self._nb):
                 hj[i, 0, 3 * N + i] = 1.0
@@ -544,20 +549,19 @@ class ChainEKF:
         N, S = self._n, len(self.imu.segments)
         pc = self._planar
         assert pc is not None
-        c = pc.body(x[:N], x[N : 2 * N], x[2 * N : 3 * N])
-        h = self._hfull[: 5 * S].reshape(S, 5)
-        hj = self._hjac[: 5 * S].reshape(S, 5, self._nx)
-        h[:, 0] = c.rate
+        c = pc.body_x(x)
+        h, hj = self._hp, self._hjp
         if self._nb:
-            h[:, 0] += x[3 * N :]
+            np.add(c.rate, x[3 * N :], out=h[:, 0])
+        else:
+            h[:, 0] = c.rate
         h[:, 1], h[:, 2] = c.accel.real, c.accel.imag
         h[:, 3], h[:, 4] = c.up.real, c.up.imag
-        d = c.d_accel.reshape(S, 3 * N)
-        hj[:, 1, : 3 * N] = d.real
-        hj[:, 2, : 3 * N] = d.imag
-        hj[:, 3, :N] = c.d_up.real
-        hj[:, 4, :N] = c.d_up.imag
-        low = int(np.argmin(c.foot_z))
+        hj[0][...] = c.d_accel.real
+        hj[1][...] = c.d_accel.imag
+        hj[2][...] = c.d_up.real
+        hj[3][...] = c.d_up.imag
+        low = int(c.foot_z.argmin())
         self._hfull[5 * S] = c.foot_z[low]
         self._hjac[5 * S, :N] = pc.foot_row(c, low)
         self._fill_priors(x)
@@ -636,7 +640,7 @@ class ChainEKF:
         p = self.P
         pht = p @ jac.T
         self.S = jac @ pht + lay.r_mat
-        k = pht @ np.linalg.inv(self.S)
+        k = np.linalg.solve(self.S, pht.T).T  # S is symmetric: P H^T S^-1
         self.y = z - h
         self.x = self.x + k @ self.y
         ikh = self._eye - k @ jac

@@ -156,8 +156,13 @@ class PlanarChain:
         # rates: the terms' and the bodies'.
         self._phase_rows = np.concatenate([rows - self.s[owner], -self.s, frows])
         self._rate_rows = np.concatenate([rows, self.s])
-        self._rows_c = rows.astype(complex)[:, None, :]  # (T, 1, N)
-        self._coef = np.empty((t, 3), complex)
+        # d[s, k, :] = sum_t group[s, t] coef[k, t] rows[t, :] for all s at once, then the
+        # per-sensor sums of coef: one matmul of coef (3, T) with this (T, S N + S).
+        spread = self.group.real[:, :, None] * rows[None]  # (S, T, N)
+        self._spread = np.concatenate(
+            [spread.transpose(1, 0, 2).reshape(t, ns * n), self.group.real.T], axis=1
+        ).astype(complex)
+        self._coef = np.empty((3, t), complex)
         rt = np.array([p.rot.T for p in sensors])  # body -> sensor axes
         self.rot = np.swapaxes(rt, 1, 2)  # sensor -> body axes
         self.m2 = rt[:, :, [0, 2]]  # (S, 3, 2): (x, z) in the body -> sensor axes
@@ -196,13 +201,14 @@ class PlanarChain:
         # the root's B q'' and gravity rotated into the body (Ry(-body angle)).
         term = self.jc * al - self.c * (w * w)
         coef = self._coef  # per term: d/dq (before the body part), d/dqd, d/dqdd
-        coef[:, 0] = -1j * term
-        coef[:, 1] = -2.0 * self.c * w
-        coef[:, 2] = self.jc
-        coef *= e[:, None]
+        coef[0] = -1j * term
+        coef[1] = -2.0 * self.c * w
+        coef[2] = self.jc
+        coef *= e
         body = eb * (self.base @ x[2 * n : 3 * n] + 1j * GRAVITY)
-        d = (self.group @ (coef[:, :, None] * self._rows_c).reshape(t, 3 * n)).reshape(ns, 3, n)
-        gq = self.group @ coef[:, 0]
+        m = coef @ self._spread
+        d = m[:, : ns * n].reshape(3, ns, n).transpose(1, 0, 2)  # (S, 3, N)
+        gq = m[0, ns * n :]
         accel = 1j * gq + body
         d[:, 2] += eb[:, None] * self.base
         # d/dq: terms' angles are relative to the body angle; gravity turns with the body.
