@@ -5,7 +5,7 @@ from __future__ import annotations
 import itertools
 import os
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -20,6 +20,7 @@ from exo_io.bagio import (
     BagError,
     BagWriter,
     RawTopic,
+    bag_topics,
     open_writer,
     read_bag,
     read_topics,
@@ -215,6 +216,24 @@ def _load_sensor_trial(
     return Trial(t_s, z_s, upstream, plates, stats, ignored, imu_trial, restarts=jumps)
 
 
+def _topics_in_batches(bag: str | Path, budget: int = 300_000) -> Iterator[RawTopic]:
+    """Every topic of ``bag`` as raw records, read in passes of about ``budget`` messages
+    (one pass for a short bag); each topic's records freed once the caller moves on.
+    """
+    batches: list[list[str]] = [[]]
+    count = 0
+    for topic, (_, n) in bag_topics(bag).items():
+        if batches[-1] and count + n > budget:
+            batches.append([])
+            count = 0
+        batches[-1].append(topic)
+        count += n
+    for batch in batches:
+        raw_topics = read_topics(bag, batch)
+        while raw_topics:
+            yield raw_topics.pop(0)
+
+
 def _load_imu_trial(
     bag: str | Path,
     cfg: PipelineConfig,
@@ -223,14 +242,14 @@ def _load_imu_trial(
     upstream: list[Estimate] | None,
     sensors: SensorInputs,
 ) -> Trial:
-    """:func:`_load_sensor_trial` for IMU kinematics, topic by topic."""
+    """:func:`_load_sensor_trial` for IMU kinematics, topic by topic (read a few topics at a
+    time, so that a long bag's records are not all in memory at once).
+    """
     imu = sensors.imu
     assert imu is not None
     guard = StampGuard()
     ignored: dict[str, int] = {}
-    raw_topics = read_topics(bag)
-    while raw_topics:
-        rt = raw_topics.pop(0)  # each topic's records freed once used
+    for rt in _topics_in_batches(bag):
         topic, msgtype = rt.topic, rt.msgtype
         if msgtype == IMU and topic.startswith(topics.IMU_PREFIX):
             arrays = rt.decode()

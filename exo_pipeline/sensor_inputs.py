@@ -507,7 +507,12 @@ class ImuTrial:
         if rts:
             chain.keep_history = True
         it = progress(range(len(self.steps))) if progress else range(len(self.steps))
-        out = [est.step(*self.steps[k]) for k in it]
+        if rts:  # the smoother gives the estimates: the causal ones are not kept
+            for k in it:
+                est.step(*self.steps[k])
+            out: list[Estimate] = []
+        else:
+            out = [est.step(*self.steps[k]) for k in it]
         kind = type(est).__name__
         notes = [f"kinematics from {len(self.mounts)} IMUs by {kind} (causal, per sample)"]
         if isinstance(chain, ChainEKF) and chain.reset_times:

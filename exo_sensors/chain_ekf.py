@@ -239,12 +239,13 @@ class _History:
     trial. Iterating gives ``(t, x, P, F, Q)`` per step, F and Q the model into the step.
     """
 
-    block = 1024
-
-    def __init__(self, nx: int, model: Callable[[float], tuple[np.ndarray, np.ndarray]]
-                 ) -> None:
-        """``model(dt)``: the filter's (F, Q) for a step of ``dt`` s."""
+    def __init__(self, nx: int, model: Callable[[float], tuple[np.ndarray, np.ndarray]],
+                 block: int = 1024) -> None:
+        """``model(dt)``: the filter's (F, Q) for a step of ``dt`` s; ``block``: steps per
+        block of covariances.
+        """
         self.nx = nx
+        self.block = block
         self._model = model
         self.t: list[float] = []
         self.dt: list[float] = []  # 0 for the first step
@@ -306,7 +307,7 @@ class _History:
         """Drop the kept steps and the temporary file."""
         if self._file is not None:
             self._file.close()
-        self.__init__(self.nx, self._model)  # type: ignore[misc]
+        self.__init__(self.nx, self._model, self.block)  # type: ignore[misc]
 
 
 @dataclass
