@@ -81,7 +81,7 @@ def mixed_bag(tmp_path):
     with open_writer(bag) as w:
         def imu(seg, t, gyro=(0.1, 0.0, 0.0), flag_gyro=False, quat=None, log_t=None):
             msg = w.new(IMU)
-            a = rng.normal(size=3) + (0.0, 0.0, 9.81)
+            a = np.array([0.0, 0.0, 9.81]) + rng.normal(size=3)
             msg.linear_acceleration.x, msg.linear_acceleration.y, msg.linear_acceleration.z = a
             msg.angular_velocity.x, msg.angular_velocity.y, msg.angular_velocity.z = gyro
             if flag_gyro:
