@@ -33,7 +33,6 @@ from typing import IO
 
 import numpy as np
 import pinocchio as pin
-from filterpy.common import Q_continuous_white_noise
 
 from exo_core.errors import ExoError
 from exo_dynamics.model import Biped
@@ -432,6 +431,8 @@ class ChainEKF:
             f[:N, N : 2 * N] = dt * np.eye(N)
             f[:N, 2 * N : 3 * N] = 0.5 * dt * dt * np.eye(N)
             f[N : 2 * N, 2 * N : 3 * N] = dt * np.eye(N)
+            from filterpy.common import Q_continuous_white_noise  # lazy: pulls in scipy.stats
+
             q1 = Q_continuous_white_noise(dim=3, dt=dt, spectral_density=self.settings.jerk_psd)
             q = np.zeros((nx, nx))
             for i in range(N):

@@ -15,7 +15,6 @@ from typing import Any
 
 import numpy as np
 import pinocchio as pin
-from scipy.interpolate import CubicSpline
 
 from exo_core.errors import ExoError
 from exo_dynamics.model import Biped
@@ -174,6 +173,8 @@ def fill_gaps(t: np.ndarray, xyz: np.ndarray, max_gap: float) -> tuple[np.ndarra
     ok = np.all(np.isfinite(xyz), axis=1)
     if ok.all() or ok.sum() < 4:
         return xyz.copy(), 0
+    from scipy.interpolate import CubicSpline  # lazy: slow to import, only for gaps
+
     spline = CubicSpline(t[ok], xyz[ok], axis=0)
     out = xyz.copy()
     filled = 0
