@@ -307,38 +307,92 @@ def fit_load_error(reps: list[TrialReport]) -> wearable_torques.LoadError:
 LEGS = JOINTS
 
 
-def leg_angles(bag: str | Path, cfg: PipelineConfig, start: float = 0.0
-               ) -> tuple[np.ndarray, np.ndarray, list[tuple[float, str]]]:
-    """(stamps, leg angles (T, 6, ``LEGS``), re-initialisations) of the configured chain EKF
-    run causally from ``start`` s.
+@dataclass
+class StartRun:
+    """Leg angles (T, 6, ``LEGS``) at stamps ``t`` of one chain-EKF run: causal (``q``) and,
+    when asked for, RTS-smoothed (``q_rts``); the re-initialisations (t, sensor).
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    q_rts: np.ndarray | None
+    resets: list[tuple[float, str]]
+
+
+def without_orientations(cfg: PipelineConfig) -> PipelineConfig:
+    """``cfg`` with the orientation readings ignored (``sensors.ekf.use_orientation``
+    false): the start and the updates from the accelerometers and gyros alone.
+    """
+    sens = dict(cfg.sensors)
+    sens["ekf"] = {**dict(sens.get("ekf") or {}), "use_orientation": False}
+    return replace(cfg, sensors=sens)
+
+
+def leg_angles(bag: str | Path, cfg: PipelineConfig, start: float = 0.0,
+               until: float = np.inf, rts: bool = False) -> StartRun:
+    """The configured chain EKF run over ``start <= t < until`` s: causal, and with ``rts``
+    also smoothed (the pass ``sensors.smoother: rts`` adds offline).
     """
     trial = load_trial(bag, cfg)
     if trial.sensors is None:
         raise SystemExit(f"{bag}: not an IMU trial (kinematics.source: imu)")
     est = trial.sensors.estimator(cfg.biped())
-    idx = [COORDINATES.index(j) for j in LEGS]
-    steps = [s for s in trial.sensors.steps if s[0] >= start]
-    q = np.array([est.step(t, rs).q[idx] for t, rs in steps])
     chain = getattr(est, "ekf", est)
-    return np.array([t for t, _ in steps]), q, list(getattr(chain, "reset_times", []))
+    chain.keep_history = rts
+    idx = [COORDINATES.index(j) for j in LEGS]
+    steps = [s for s in trial.sensors.steps if start <= s[0] < until]
+    q = np.array([est.step(t, rs).q[idx] for t, rs in steps])
+    q_rts = np.array([e.q[idx] for e in chain.smooth()]) if rts else None
+    return StartRun(np.array([t for t, _ in steps]), q, q_rts, list(chain.reset_times))
+
+
+START_PHASES = np.arange(10) / 10
+
+
+def start_errors(bag: str | Path, cfg: PipelineConfig, first: float = 5.0,
+                 stride: float = 1.2, until: float = 12.0, rts: bool = False
+                 ) -> tuple[StartRun, list[tuple[float, np.ndarray, np.ndarray | None, list]]]:
+    """The run from the first sample and, per start every 10 % of ``stride`` from ``first``
+    s: (start, causal angle RMSE per joint (deg) against the causal run from the first
+    sample, the same for the smoothed runs or None, re-initialisations), over 1 s after the
+    start to ``until``.
+    """
+    ref = leg_angles(bag, cfg, until=until, rts=rts)
+    out = []
+    for phase in START_PHASES:
+        t0 = first + phase * stride
+        run = leg_angles(bag, cfg, t0, until, rts)
+        k = int(np.searchsorted(ref.t, run.t[0]))
+        m = run.t >= t0 + 1.0
+
+        def rms(a: np.ndarray, b: np.ndarray, k: int = k, m: np.ndarray = m) -> np.ndarray:
+            err = np.rad2deg(a - b[k : k + len(a)])
+            return np.sqrt(np.mean(err[m] ** 2, axis=0))
+
+        smooth = None
+        if run.q_rts is not None and ref.q_rts is not None:
+            smooth = rms(run.q_rts, ref.q_rts)
+        out.append((t0, rms(run.q, ref.q), smooth, run.resets))
+    return ref, out
 
 
 def start_table(bag: str | Path, cfg: PipelineConfig, first: float = 5.0, stride: float = 1.2,
-                until: float = 12.0) -> list[str]:
-    """Lines: per start every 10 % of ``stride`` from ``first`` s, the angle RMSE per joint
-    (deg) against the run from the first sample, over 1 s after the start to ``until``.
+                until: float = 12.0, rts: bool = False) -> list[str]:
+    """Lines of :func:`start_errors`, and the worst joint over all starts (causal, and
+    smoothed with ``rts``).
     """
-    t_ref, q_ref, resets = leg_angles(bag, cfg)
-    lines = [f"{Path(bag).name} from the first sample: re-initialisations {resets}"]
-    for phase in np.arange(10) / 10:
-        t0 = first + phase * stride
-        t, q, resets = leg_angles(bag, cfg, t0)
-        k = int(np.searchsorted(t_ref, t[0]))
-        err = np.rad2deg(q - q_ref[k : k + len(t)])
-        m = (t >= t0 + 1.0) & (t < until)
-        rms = np.sqrt(np.mean(err[m] ** 2, axis=0))
-        lines.append(f"  start {t0:.2f} s: RMSE {' '.join(f'{v:.2f}' for v in rms)} deg "
-                     f"({'/'.join(LEGS)}); re-initialisations {resets}")
+    ref, rows = start_errors(bag, cfg, first, stride, until, rts)
+    lines = [f"{Path(bag).name} from the first sample: re-initialisations {ref.resets}"]
+    for t0, causal, smooth, resets in rows:
+        line = f"  start {t0:.2f} s: RMSE {' '.join(f'{v:.2f}' for v in causal)} deg"
+        if smooth is not None:
+            line += f", smoothed {' '.join(f'{v:.2f}' for v in smooth)}"
+        lines.append(f"{line} ({'/'.join(LEGS)}); re-initialisations {resets}")
+    worst = f"{max(float(c.max()) for _, c, _, _ in rows):.2f}"
+    if rts:
+        worst += f", smoothed {max(float(s.max()) for _, _, s, _ in rows if s is not None):.2f}"
+    n = sum(len(r) for *_, r in rows)
+    lines.append(f"  worst joint over the starts: {worst} deg; late starts re-initialised: {n}")
     return lines
 
 
@@ -352,6 +406,10 @@ def main(argv: list[str] | None = None) -> int:
                    help="override grf settings of the bag's config, e.g. cop=moment")
     p.add_argument("--starts", action="store_true",
                    help="angle RMSE of late starts every 10 %% of a stride against the first")
+    p.add_argument("--rts", action="store_true",
+                   help="with --starts: also compare the RTS-smoothed runs (offline)")
+    p.add_argument("--no-orientations", action="store_true",
+                   help="ignore the orientation readings (sensors.ekf.use_orientation false)")
     p.add_argument("--fit-load-error", action="store_true",
                    help="print the loads' model error (grf.cop_std ...) fitted on these bags")
     args = p.parse_args(argv)
@@ -360,8 +418,10 @@ def main(argv: list[str] | None = None) -> int:
     reps = []
     for bag in args.bags:
         cfg = _override(load_config(str(bag).rstrip("/") + ".yaml"), args.grf)
+        if args.no_orientations:
+            cfg = without_orientations(cfg)
         if args.starts:
-            print("\n".join(start_table(bag, cfg)), flush=True)
+            print("\n".join(start_table(bag, cfg, rts=args.rts)), flush=True)
             continue
         rep = evaluate(bag, cfg, start=args.start)
         reps.append(rep)
