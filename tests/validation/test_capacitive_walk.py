@@ -258,16 +258,19 @@ def _flip(mount: Mount, r: ImuReading) -> ImuReading:
 
 
 def _track(bag: Path, start: float = 0.0, flip: str | None = None,
-           drop: tuple[str, float, float] | None = None,
-           reinit: bool = True) -> tuple[np.ndarray, np.ndarray, list[tuple[float, str]]]:
-    """(stamps, leg angles, re-initialisations) of the chain EKF from ``start`` s, the first
-    sample of sensor ``flip`` turned over, sensor ``drop[0]`` silent over [drop[1], drop[2]).
+           drop: tuple[str, float, float] | None = None, reinit: bool = True,
+           rts: bool = False) -> tuple[np.ndarray, np.ndarray, list[tuple[float, str]],
+                                       np.ndarray | None]:
+    """(stamps, leg angles, re-initialisations, the RTS-smoothed leg angles with ``rts``)
+    of the chain EKF from ``start`` s, the first sample of sensor ``flip`` turned over,
+    sensor ``drop[0]`` silent over [drop[1], drop[2]).
     """
     cfg = load_config(str(bag) + ".yaml")
     trial = load_trial(bag, cfg)
     assert trial.sensors is not None
     ekf = trial.sensors.estimator(cfg.biped())
     ekf.settings = replace(ekf.settings, reinit=reinit)
+    ekf.keep_history = rts
     idx = [COORDINATES.index(j) for j in LEGS]
     t_out, q_out = [], []
     for k, (t, given) in enumerate(s for s in trial.sensors.steps if s[0] >= start):
@@ -278,19 +281,20 @@ def _track(bag: Path, start: float = 0.0, flip: str | None = None,
             rs.pop(drop[0], None)
         t_out.append(t)
         q_out.append(ekf.step(t, rs).q[idx])
-    return np.array(t_out), np.array(q_out), list(ekf.reset_times)
+    q_rts = np.array([e.q[idx] for e in ekf.smooth()]) if rts else None
+    return np.array(t_out), np.array(q_out), list(ekf.reset_times), q_rts
 
 
 @pytest.fixture(scope="module")
-def good_start(bags: dict[str, Path]) -> tuple[np.ndarray, np.ndarray, list]:
-    """The standing start of held-out subject 08: the reference run."""
-    return _track(bags["08"])
+def good_start(bags: dict[str, Path]) -> tuple:
+    """The standing start of held-out subject 08: the reference run (causal and smoothed)."""
+    return _track(bags["08"], rts=True)
 
 
 def _rms_against(good: tuple, t: np.ndarray, q: np.ndarray, lo: float,
                  hi: float = np.inf) -> np.ndarray:
     """Per-joint angle RMSE (deg) against the good start over ``lo <= t < hi``."""
-    t_ref, q_ref, _ = good
+    t_ref, q_ref = good[0], good[1]
     k = int(np.searchsorted(t_ref, t[0]))
     err = np.rad2deg(q - q_ref[k : k + len(t)])
     m = (t >= lo) & (t < hi)
@@ -300,15 +304,18 @@ def _rms_against(good: tuple, t: np.ndarray, q: np.ndarray, lo: float,
 @pytest.fixture(scope="module")
 def start_errors(bags: dict[str, Path], good_start: tuple) -> dict[float, tuple]:
     """Per phase (every 10 % of a stride into the walk): (RMSE from 1 s after the start,
-    re-initialisations).
+    re-initialisations, the same RMSE for the RTS-smoothed runs).
     """
+    t_ref, _, _, q_ref_rts = good_start
     out = {}
     for phase in np.round(np.arange(0.0, 1.0, 0.1), 1):
         t0 = 5.0 + phase * STRIDE
-        t, q, resets = _track(bags["08"], start=t0)
-        out[phase] = (_rms_against(good_start, t, q, t0 + 1.0), resets)
+        t, q, resets, q_rts = _track(bags["08"], start=t0, rts=True)
+        smooth = _rms_against((t_ref, q_ref_rts), t, q_rts, t0 + 1.0)
+        out[phase] = (_rms_against(good_start, t, q, t0 + 1.0), resets, smooth)
         print(f"start at {t0:.2f} s: angle RMSE against the standing start "
-              f"{np.round(out[phase][0], 2)} deg, re-initialisations {resets}")
+              f"{np.round(out[phase][0], 2)} deg, smoothed {np.round(smooth, 2)} deg, "
+              f"re-initialisations {resets}")
     return out
 
 
@@ -321,15 +328,26 @@ def test_start_mid_walk_does_not_lock(start_errors: dict[float, tuple]) -> None:
     """From every tenth of the cycle (held-out subject 08) each joint stays within
     ``LOCKED`` deg of the good start, with no re-initialisation needed.
     """
-    assert max(float(r.max()) for r, _ in start_errors.values()) <= LOCKED
-    assert all(resets == [] for _, resets in start_errors.values())
+    assert max(float(r.max()) for r, _, _ in start_errors.values()) <= LOCKED
+    assert all(resets == [] for _, resets, _ in start_errors.values())
 
 
-@pytest.mark.xfail(strict=True, reason="issue 18 open: a late start settles with the filter's "
-                   "own time constant (1.5-2 s); from 1 s after it one joint is up to 1.8 deg "
-                   "RMSE from the standing start on subject 08 (goal: 1 deg)")
+def test_start_mid_walk_within_one_degree_offline(start_errors: dict[float, tuple]) -> None:
+    """Offline (``sensors.smoother: rts``, both runs smoothed) a start at every tenth of the
+    cycle is within the goal's 1 deg RMSE per joint of the standing start from 1 s after it:
+    the backward pass carries the later samples to the start, so the first sample's error
+    and the filter's settling are corrected. The causal runs of the same starts are up to
+    1.8 deg off (the next test), so the bound tests the smoother.
+    """
+    assert max(float(s.max()) for _, _, s in start_errors.values()) <= 1.0
+
+
+@pytest.mark.xfail(strict=True, reason="issue 18 open for the causal (live) filter: a late "
+                   "start settles with the filter's own time constant (1.5-2 s); from 1 s after "
+                   "it one joint is up to 1.8 deg RMSE from the standing start on subject 08 "
+                   "(goal: 1 deg); only the offline smoother meets it")
 def test_start_mid_walk_within_one_degree(start_errors: dict[float, tuple]) -> None:
-    assert max(float(r.max()) for r, _ in start_errors.values()) <= 1.0
+    assert max(float(r.max()) for r, _, _ in start_errors.values()) <= 1.0
 
 
 @pytest.mark.parametrize("seg", ["foot_r", "shank_l"])
@@ -341,9 +359,9 @@ def test_upside_down_start_is_detected_and_recovered(bags: dict[str, Path], good
     of that moment, and tracks as a late start does (within ``LOCKED``).
     """
     t0 = 5.0 + 0.5 * STRIDE
-    t, q, resets = _track(bags["08"], start=t0, flip=seg, reinit=False)
+    t, q, resets, _ = _track(bags["08"], start=t0, flip=seg, reinit=False)
     locked = _rms_against(good_start, t, q, t0 + 1.0)
-    t, q, resets = _track(bags["08"], start=t0, flip=seg)
+    t, q, resets, _ = _track(bags["08"], start=t0, flip=seg)
     fixed = _rms_against(good_start, t, q, t0 + 1.0)
     print(f"{seg} upside down at {t0:.2f} s: RMSE {np.round(locked, 1)} deg without, "
           f"{np.round(fixed, 2)} deg with re-initialisation {resets}")
@@ -360,7 +378,7 @@ def test_half_second_dropout_of_one_sensor(bags: dict[str, Path], good_start: tu
     """Each sensor silent for 0.5 s mid-walk: from 1 s after it returns every joint is
     within 1 deg RMSE of the undisturbed run (the goal's bound), with no re-initialisation.
     """
-    t, q, resets = _track(bags["08"], drop=(seg, 8.0, 8.5))
+    t, q, resets, _ = _track(bags["08"], drop=(seg, 8.0, 8.5))
     after = _rms_against(good_start, t, q, 9.5)
     during = _rms_against(good_start, t, q, 8.0, 8.5)
     print(f"{seg} silent 8.0-8.5 s: RMSE {np.round(during, 1)} deg during, "
