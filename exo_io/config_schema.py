@@ -28,6 +28,7 @@ a few hundred bytes of nested aliases can otherwise stand for gigabytes)."""
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+PositiveOrInf = Annotated[float, Field(gt=0)]  # .inf: never reached
 NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 LabCoordinate = Annotated[float, Field(ge=-1000.0, le=1000.0, allow_inf_nan=False)]
 Angle = Annotated[float, Field(ge=-10.0, le=10.0, allow_inf_nan=False)]
@@ -184,6 +185,7 @@ class ChainEkf(_Section):
     use_orientation: bool | None = None
     nis_window: Positive | None = None
     nis_bound: Positive | None = None
+    accel_nis_bound: PositiveOrInf | None = None
     reinit: bool | None = None
 
 

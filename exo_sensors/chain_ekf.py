@@ -17,7 +17,8 @@ taken from its orientation reading when there is one (a fused orientation is not
 by the linear acceleration of a mid-walk sample, as one accelerometer sample is), else from
 its accelerometer. Every step, each sensor's normalised innovation squared (NIS, per degree
 of freedom) of its orientation rows (its accelerometer rows without orientations) is kept
-over ``nis_window`` s; when one sensor's mean exceeds ``nis_bound`` the filter is
+over ``nis_window`` s; when one sensor's mean exceeds its bound (``nis_bound``, or
+``accel_nis_bound`` for a sensor tested on its accelerometer rows) the filter is
 re-initialised from the current readings (``reinit``) and :attr:`ChainEKF.health` says so.
 """
 
@@ -25,7 +26,7 @@ from __future__ import annotations
 
 from collections import deque
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pinocchio as pin
@@ -65,7 +66,10 @@ class ChainSettings:
     joint whose segment has no sensor (rad); ``bias_std``/``bias_psd``: initial std (rad/s)
     and random-walk density (rad^2/s^3) of the gyro biases; ``use_gyro``: False for
     accelerometer-only; ``nis_window`` (s) and ``nis_bound``: the divergence test (a
-    sensor's mean NIS per degree of freedom over the window above the bound), ``reinit``:
+    sensor's mean NIS per degree of freedom over the window above the bound),
+    ``accel_nis_bound``: the bound for a sensor without an orientation reading, tested on
+    its accelerometer rows (default infinite: reported, never acted on; the accelerometer
+    innovations of good tracking on real IMUs overlap those of a wrong start), ``reinit``:
     re-initialise when it fires (False: only report it).
     """
 
@@ -83,6 +87,7 @@ class ChainSettings:
     use_orientation: bool = True
     nis_window: float = 0.5
     nis_bound: float = 150.0
+    accel_nis_bound: float = float("inf")
     reinit: bool = True
 
     def __post_init__(self) -> None:
@@ -93,6 +98,9 @@ class ChainSettings:
             val = getattr(self, name)
             if not np.isfinite(val) or val <= 0:
                 raise ChainFilterError(f"chain filter {name} must be positive, got {val}")
+        if not self.accel_nis_bound > 0:  # infinite allowed: never acted on
+            raise ChainFilterError(
+                f"chain filter accel_nis_bound must be positive, got {self.accel_nis_bound}")
 
 
 @dataclass(frozen=True)
@@ -102,7 +110,9 @@ class ChainHealth:
     ``nis``: per sensor, the mean NIS per degree of freedom over the window (orientation
     rows, or accelerometer rows without orientations; NaN until the window has filled since
     the last (re-)initialisation); ``bound``: the divergence bound; ``resets``: the
-    re-initialisations so far, the last at ``last_reset`` s for ``last_reset_sensor``.
+    re-initialisations so far, the last at ``last_reset`` s for ``last_reset_sensor``;
+    ``accel_tested``: the sensors tested on their accelerometer rows, against
+    ``accel_bound``.
     """
 
     t: float
@@ -111,6 +121,8 @@ class ChainHealth:
     resets: int = 0
     last_reset: float | None = None
     last_reset_sensor: str | None = None
+    accel_tested: frozenset[str] = frozenset()
+    accel_bound: float = float("inf")
 
     @property
     def worst(self) -> tuple[str | None, float]:
@@ -121,10 +133,21 @@ class ChainHealth:
         s = max(full, key=full.__getitem__)
         return s, full[s]
 
+    def bound_of(self, sensor: str) -> float:
+        """The divergence bound that applies to ``sensor``."""
+        return self.accel_bound if sensor in self.accel_tested else self.bound
+
+    @property
+    def over(self) -> str | None:
+        """The sensor furthest above its bound now (None: none is above)."""
+        ratios = {s: v / self.bound_of(s) for s, v in self.nis.items()
+                  if np.isfinite(v) and v > self.bound_of(s)}
+        return max(ratios, key=ratios.__getitem__) if ratios else None
+
     @property
     def diverged(self) -> bool:
-        """Whether a sensor's windowed NIS is above the bound now."""
-        return bool(self.worst[1] > self.bound)
+        """Whether a sensor's windowed NIS is above its bound now."""
+        return self.over is not None
 
 
 class InnovationMonitor:
@@ -204,8 +227,10 @@ class ChainEKF:
         self.keep_history = False  # set before the first step to allow :meth:`smooth`
         self._hist: list[tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
         self._blocks: list[tuple[str, slice]] = []  # (sensor, rows) tested by the monitor
+        self._accel_tested: set[str] = set()  # sensors last tested on accelerometer rows
         self.monitor = InnovationMonitor(settings.nis_window)
-        self.health = ChainHealth(0.0, {}, settings.nis_bound)
+        self.health = ChainHealth(0.0, {}, settings.nis_bound,
+                                  accel_bound=settings.accel_nis_bound)
         self.reset_times: list[tuple[float, str]] = []  # (t, sensor) of each re-initialisation
 
     def _model(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -303,6 +328,10 @@ class ChainEKF:
                 tested = 3 * (len(zs) - 1)
             if tested is not None:
                 blocks.append((seg, slice(tested, tested + 3)))
+                if r.orientation is None or not s.use_orientation:
+                    self._accel_tested.add(seg)
+                else:
+                    self._accel_tested.discard(seg)
         # Ground contact: the lowest heel/toe point is on z = 0.
         model, data = self.imu.model, self.imu.data
         heights = [data.oMf[f].translation[2] for f in self._feet]
@@ -371,14 +400,15 @@ class ChainEKF:
             nis = float(yb @ np.linalg.solve(s_mat[rows, rows], yb)) / 3.0
             self.monitor.add(t, seg, nis)
         h = self.health
-        self.health = ChainHealth(t, self.monitor.means(t), h.bound, h.resets, h.last_reset,
-                                  h.last_reset_sensor)
-        if not self.health.diverged:
+        self.health = replace(h, t=t, nis=self.monitor.means(t),
+                              accel_tested=frozenset(self._accel_tested))
+        sensor = self.health.over
+        if sensor is None:
             return False
-        sensor = self.health.worst[0]
         if self.settings.reinit:
-            self.reset_times.append((t, str(sensor)))
-            self.health = ChainHealth(t, self.health.nis, h.bound, h.resets + 1, t, sensor)
+            self.reset_times.append((t, sensor))
+            self.health = replace(self.health, resets=h.resets + 1, last_reset=t,
+                                  last_reset_sensor=sensor)
         return True
 
     def smooth(self) -> list[Estimate]:
