@@ -166,3 +166,39 @@ def test_rts_pass_equals_filterpy_and_reduces_the_error(walk, ekf_run):
     for d in (1, 2):
         before, after = _rmse(causal, kin, st, d), _rmse(smooth, kin, st, d)
         assert np.all(after[HIP + KNEE] < before[HIP + KNEE]), (d, before, after)
+
+
+def test_divergence_bound_per_kind_of_tested_rows():
+    """Each sensor is held to the bound of the rows it is tested on (hand-made window
+    means): orientation rows to ``nis_bound``, accelerometer rows to ``accel_nis_bound``;
+    the sensor reported is the one furthest above its own bound.
+    """
+    from exo_sensors.chain_ekf import ChainHealth
+
+    nis = {"foot_r": 300.0, "shank_l": 120.0, "pelvis": float("nan")}
+    h = ChainHealth(0.0, nis, 150.0, accel_tested=frozenset({"foot_r"}))
+    assert not h.diverged  # 300 on accelerometer rows: infinite bound
+    assert h.over is None
+    h = ChainHealth(0.0, nis, 150.0, accel_tested=frozenset({"foot_r"}), accel_bound=250.0)
+    assert h.over == "foot_r"
+    h = ChainHealth(0.0, {**nis, "shank_l": 200.0}, 150.0, accel_tested=frozenset({"foot_r"}),
+                    accel_bound=250.0)
+    assert h.over == "shank_l"  # 200/150 = 1.33 above its bound, foot_r 300/250 = 1.2
+    h = ChainHealth(0.0, nis, 150.0)  # both on orientation rows
+    assert h.over == "foot_r"
+    with pytest.raises(ChainFilterError):
+        ChainSettings(accel_nis_bound=0.0)
+
+
+def test_accelerometer_tested_sensors_use_their_own_bound(walk):
+    """Without orientation readings every sensor is tested on its accelerometer rows: a
+    vanishing ``nis_bound`` then triggers nothing (``accel_nis_bound`` infinite), and a
+    vanishing ``accel_nis_bound`` re-initialises within the first full window (0.5 s).
+    """
+    biped, _kin, mounts, st = walk
+    n = int(0.75 * 200)
+    for accel_bound, fires in ((float("inf"), False), (1e-6, True)):
+        ekf = ChainEKF(biped, mounts, ChainSettings(nis_bound=1e-6, accel_nis_bound=accel_bound))
+        _run(ekf, type(st)(**{**vars(st), "t": st.t[:n]}))
+        assert ekf.health.accel_tested == frozenset(st.segments)
+        assert bool(ekf.reset_times) == fires

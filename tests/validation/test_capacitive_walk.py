@@ -259,8 +259,8 @@ def _flip(mount: Mount, r: ImuReading) -> ImuReading:
 
 def _track(bag: Path, start: float = 0.0, flip: str | None = None,
            drop: tuple[str, float, float] | None = None, reinit: bool = True,
-           rts: bool = False) -> tuple[np.ndarray, np.ndarray, list[tuple[float, str]],
-                                       np.ndarray | None]:
+           rts: bool = False
+           ) -> tuple[np.ndarray, np.ndarray, list[tuple[float, str]], np.ndarray | None]:
     """(stamps, leg angles, re-initialisations, the RTS-smoothed leg angles with ``rts``)
     of the chain EKF from ``start`` s, the first sample of sensor ``flip`` turned over,
     sensor ``drop[0]`` silent over [drop[1], drop[2]).
