@@ -400,8 +400,10 @@ class ChainEKF:
             nis = float(yb @ np.linalg.solve(s_mat[rows, rows], yb)) / 3.0
             self.monitor.add(t, seg, nis)
         h = self.health
-        self.health = replace(h, t=t, nis=self.monitor.means(t),
-                              accel_tested=frozenset(self._accel_tested))
+        s = self.settings
+        self.health = replace(h, t=t, nis=self.monitor.means(t), bound=s.nis_bound,
+                              accel_tested=frozenset(self._accel_tested),
+                              accel_bound=s.accel_nis_bound)
         sensor = self.health.over
         if sensor is None:
             return False
