@@ -20,7 +20,8 @@ taken from its orientation reading when there is one (a fused orientation is not
 by the linear acceleration of a mid-walk sample, as one accelerometer sample is), else from
 its accelerometer. Every step, each sensor's normalised innovation squared (NIS, per degree
 of freedom) of its orientation rows (its accelerometer rows without orientations) is kept
-over ``nis_window`` s; when one sensor's mean exceeds ``nis_bound`` the filter is
+over ``nis_window`` s; when one sensor's mean exceeds its bound (``nis_bound``, or
+``accel_nis_bound`` for a sensor tested on its accelerometer rows) the filter is
 re-initialised from the current readings (``reinit``) and :attr:`ChainEKF.health` says so.
 """
 
@@ -28,7 +29,7 @@ from __future__ import annotations
 
 import tempfile
 from collections.abc import Callable, Iterator, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import IO
 
 import numpy as np
@@ -68,7 +69,10 @@ class ChainSettings:
     joint whose segment has no sensor (rad); ``bias_std``/``bias_psd``: initial std (rad/s)
     and random-walk density (rad^2/s^3) of the gyro biases; ``use_gyro``: False for
     accelerometer-only; ``nis_window`` (s) and ``nis_bound``: the divergence test (a
-    sensor's mean NIS per degree of freedom over the window above the bound), ``reinit``:
+    sensor's mean NIS per degree of freedom over the window above the bound),
+    ``accel_nis_bound``: the bound for a sensor without an orientation reading, tested on
+    its accelerometer rows (default infinite: reported, never acted on; the accelerometer
+    innovations of good tracking on real IMUs overlap those of a wrong start), ``reinit``:
     re-initialise when it fires (False: only report it).
     """
 
@@ -86,6 +90,7 @@ class ChainSettings:
     use_orientation: bool = True
     nis_window: float = 0.5
     nis_bound: float = 150.0
+    accel_nis_bound: float = float("inf")
     reinit: bool = True
 
     def __post_init__(self) -> None:
@@ -96,6 +101,9 @@ class ChainSettings:
             val = getattr(self, name)
             if not np.isfinite(val) or val <= 0:
                 raise ChainFilterError(f"chain filter {name} must be positive, got {val}")
+        if not self.accel_nis_bound > 0:  # infinite allowed: never acted on
+            raise ChainFilterError(
+                f"chain filter accel_nis_bound must be positive, got {self.accel_nis_bound}")
 
 
 @dataclass(frozen=True)
@@ -105,7 +113,9 @@ class ChainHealth:
     ``nis``: per sensor, the mean NIS per degree of freedom over the window (orientation
     rows, or accelerometer rows without orientations; NaN until the window has filled since
     the last (re-)initialisation); ``bound``: the divergence bound; ``resets``: the
-    re-initialisations so far, the last at ``last_reset`` s for ``last_reset_sensor``.
+    re-initialisations so far, the last at ``last_reset`` s for ``last_reset_sensor``;
+    ``accel_tested``: the sensors tested on their accelerometer rows, against
+    ``accel_bound``.
     """
 
     t: float
@@ -114,6 +124,8 @@ class ChainHealth:
     resets: int = 0
     last_reset: float | None = None
     last_reset_sensor: str | None = None
+    accel_tested: frozenset[str] = frozenset()
+    accel_bound: float = float("inf")
 
     @property
     def worst(self) -> tuple[str | None, float]:
@@ -124,10 +136,21 @@ class ChainHealth:
         s = max(full, key=full.__getitem__)
         return s, full[s]
 
+    def bound_of(self, sensor: str) -> float:
+        """The divergence bound that applies to ``sensor``."""
+        return self.accel_bound if sensor in self.accel_tested else self.bound
+
+    @property
+    def over(self) -> str | None:
+        """The sensor furthest above its bound now (None: none is above)."""
+        ratios = {s: v / self.bound_of(s) for s, v in self.nis.items()
+                  if np.isfinite(v) and v > self.bound_of(s)}
+        return max(ratios, key=ratios.__getitem__) if ratios else None
+
     @property
     def diverged(self) -> bool:
-        """Whether a sensor's windowed NIS is above the bound now."""
-        return bool(self.worst[1] > self.bound)
+        """Whether a sensor's windowed NIS is above its bound now."""
+        return self.over is not None
 
 
 class InnovationMonitor:
@@ -321,6 +344,8 @@ class _Rows:
     srow: np.ndarray  # (B,) sensor index of each block
     perp: np.ndarray  # (B,) planar: the dropped body-y row of the block (0 accel, 1 up)
     perp_var: np.ndarray  # (B,) its noise variance
+    accel_sensors: frozenset[str]  # sensors whose block is their accelerometer (no orientation)
+    up_sensors: frozenset[str]  # sensors whose block is their orientation
 
 
 class ChainEKF:
@@ -397,8 +422,12 @@ class ChainEKF:
             self._hjac[w * S + 1 + e, j] = 1.0
         self._hist_obj = _History(nx, self._model)
         self.keep_history = False  # set before the first step to allow :meth:`smooth`
-        self.monitor = InnovationMonitor(settings.nis_window, bound=settings.nis_bound)
-        self._health = ChainHealth(0.0, {}, settings.nis_bound)
+        self._accel_tested: set[str] = set()  # sensors last tested on accelerometer rows
+        # the window means are looked at once a value passes the smaller bound
+        self.monitor = InnovationMonitor(
+            settings.nis_window, bound=min(settings.nis_bound, settings.accel_nis_bound))
+        self._health = ChainHealth(0.0, {}, settings.nis_bound,
+                                   accel_bound=settings.accel_nis_bound)
         self._health_at: float | None = None  # stamp of the step to build it from
         self.reset_times: list[tuple[float, str]] = []  # (t, sensor) of each re-initialisation
 
@@ -415,8 +444,10 @@ class ChainEKF:
             nis = self.monitor.mean_array(t)
             h = self._health
             names = self.monitor.names
-            self._health = ChainHealth(t, dict(zip(names, nis.tolist(), strict=True)), h.bound,
-                                       h.resets, h.last_reset, h.last_reset_sensor)
+            st = self.settings
+            self._health = replace(h, t=t, nis=dict(zip(names, nis.tolist(), strict=True)),
+                                   bound=st.nis_bound, accel_bound=st.accel_nis_bound,
+                                   accel_tested=frozenset(self._accel_tested))
             self._health_at = None
         return self._health
 
@@ -506,7 +537,9 @@ class ChainEKF:
                     np.array(tested, dtype=np.intp).reshape(len(tested), -1 if tested else 0),
                     sensors,
                     np.array(srow, dtype=np.intp), np.array(perp, dtype=np.intp),
-                    np.array(perp_var))
+                    np.array(perp_var),
+                    frozenset(g for g, k in zip(sensors, perp, strict=True) if k == 0),
+                    frozenset(g for g, k in zip(sensors, perp, strict=True) if k == 1))
         self._layouts[key] = lay
         return lay
 
@@ -660,14 +693,19 @@ class ChainEKF:
                 yp = self._perp[lay.srow, lay.perp]
                 quad += yp * yp / lay.perp_var
             mon.add_many(t, mon.columns(lay.sensors), quad / 3.0)
+        self._accel_tested |= lay.accel_sensors
+        self._accel_tested -= lay.up_sensors
         self._health_at = t
         if not mon.exceeds(t):
             return False
         h = self.health
-        sensor = h.worst[0]
+        sensor = h.over  # the window means against each sensor's own bound
+        if sensor is None:
+            return False
         if self.settings.reinit:
-            self.reset_times.append((t, str(sensor)))
-            self._health = ChainHealth(t, h.nis, h.bound, h.resets + 1, t, sensor)
+            self.reset_times.append((t, sensor))
+            self._health = replace(h, resets=h.resets + 1, last_reset=t,
+                                   last_reset_sensor=sensor)
         return True
 
     def smooth(self) -> list[Estimate]:
