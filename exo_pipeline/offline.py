@@ -134,36 +134,8 @@ def load_trial(bag: str | Path, cfg: PipelineConfig) -> Trial:
                     n_kept += 1
                     t_parts.append(np.array([m.stamp]))
                     z_parts.append(z[None, :])
-        elif upstream is not None and topic == cfg.kinematics_topic:
-            for m in rt.messages():
-                est = upstream_estimate(m.msg, m.stamp, guard, stats, topic)
-                if est is not None:
-                    upstream.append(est)
-        elif msgtype == WRENCH and (plate := topics.forceplate_of_topic(topic)) is not None:
-            if plate not in plates:
-                stats.received[topic] += len(rt)
-                stats.reject(
-                    topic, f"plate {plate!r} has no pose in config (forceplates.{plate})",
-                    len(rt),
-                )
-                _check_decodes(rt)
-                continue
-            arrays = rt.decode()
-            if not arrays.rest.size:
-                f = arrays.fields
-                wrench = np.column_stack([f[f"wrench.{v}.{a}"] for v in ("force", "torque")
-                                          for a in "xyz"])
-                plates[plate].add_many(rt.stamps(arrays), wrench)
-                continue
-            for m in rt.messages():
-                w = m.msg.wrench
-                plates[plate].add(
-                    m.stamp, (w.force.x, w.force.y, w.force.z),
-                    (w.torque.x, w.torque.y, w.torque.z),
-                )
         else:
-            ignored[topic] = ignored.get(topic, 0) + len(rt)
-            _check_decodes(rt)
+            _read_other(rt, cfg, upstream, guard, stats, plates, ignored)
     t = np.concatenate(t_parts) if t_parts else np.zeros(0)
     z = np.concatenate(z_parts) if z_parts else np.zeros((0, len(COORDINATES)))
     return Trial(t, z, upstream, plates, stats, ignored, restarts=restarts)
@@ -258,38 +230,53 @@ def _load_imu_trial(
                 continue
             for m in rt.messages():
                 imu.add(m.topic, m.stamp, m.msg, m.log_ns)
-        elif upstream is not None and topic == cfg.kinematics_topic:
-            for m in rt.messages():
-                est = upstream_estimate(m.msg, m.stamp, guard, stats, topic)
-                if est is not None:
-                    upstream.append(est)
-        elif msgtype == WRENCH and (plate := topics.forceplate_of_topic(topic)) is not None:
-            if plate not in plates:
-                stats.received[topic] += len(rt)
-                stats.reject(
-                    topic, f"plate {plate!r} has no pose in config (forceplates.{plate})",
-                    len(rt),
-                )
-                _check_decodes(rt)
-                continue
-            arrays = rt.decode()
-            if not arrays.rest.size:
-                f = arrays.fields
-                wrench = np.column_stack([f[f"wrench.{v}.{a}"] for v in ("force", "torque")
-                                          for a in "xyz"])
-                plates[plate].add_many(rt.stamps(arrays), wrench)
-                continue
-            for m in rt.messages():
-                w = m.msg.wrench
-                plates[plate].add(
-                    m.stamp, (w.force.x, w.force.y, w.force.z),
-                    (w.torque.x, w.torque.y, w.torque.z),
-                )
         else:
-            ignored[topic] = ignored.get(topic, 0) + len(rt)
-            _check_decodes(rt)
+            _read_other(rt, cfg, upstream, guard, stats, plates, ignored)
     t_s, z_s, imu_trial = sensors.finish(cfg.biped())
     return Trial(t_s, z_s, upstream, plates, stats, ignored, imu_trial)
+
+
+def _read_other(
+    rt: RawTopic,
+    cfg: PipelineConfig,
+    upstream: list[Estimate] | None,
+    guard: StampGuard,
+    stats: InputStats,
+    plates: dict[str, PlateBuffer],
+    ignored: dict[str, int],
+) -> None:
+    """A topic that is not the kinematics source: upstream estimates, a plate's wrenches
+    (whole at array speed, else message by message), or counted as ignored.
+    """
+    topic, msgtype = rt.topic, rt.msgtype
+    if upstream is not None and topic == cfg.kinematics_topic:
+        for m in rt.messages():
+            est = upstream_estimate(m.msg, m.stamp, guard, stats, topic)
+            if est is not None:
+                upstream.append(est)
+    elif msgtype == WRENCH and (plate := topics.forceplate_of_topic(topic)) is not None:
+        if plate not in plates:
+            stats.received[topic] += len(rt)
+            stats.reject(
+                topic, f"plate {plate!r} has no pose in config (forceplates.{plate})", len(rt),
+            )
+            _check_decodes(rt)
+            return
+        arrays = rt.decode()
+        if not arrays.rest.size:
+            f = arrays.fields
+            wrench = np.column_stack([f[f"wrench.{v}.{a}"] for v in ("force", "torque")
+                                      for a in "xyz"])
+            plates[plate].add_many(rt.stamps(arrays), wrench)
+            return
+        for m in rt.messages():
+            w = m.msg.wrench
+            plates[plate].add(
+                m.stamp, (w.force.x, w.force.y, w.force.z), (w.torque.x, w.torque.y, w.torque.z),
+            )
+    else:
+        ignored[topic] = ignored.get(topic, 0) + len(rt)
+        _check_decodes(rt)
 
 
 def estimate_states(

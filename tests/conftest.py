@@ -72,6 +72,32 @@ def worst_truth_error() -> Callable[[Any, Any], float]:
 
 
 
+def _state_variance(e: Any, f: Callable[..., Any], h: float = 1e-6) -> Any:
+    """Variance of ``f(q, qd, qdd)`` that an estimate's posterior variances of q, qd, qdd
+    predict: central differences per coordinate, the coordinates taken as independent.
+    """
+    import numpy as np
+
+    from exo_core.names import COORDINATES
+
+    x0 = [e.q, e.qd, e.qdd]
+    var: Any = 0.0
+    for which, v in enumerate((e.var_q, e.var_qd, e.var_qdd)):
+        for c in range(len(COORDINATES)):
+            up, dn = [a.copy() for a in x0], [a.copy() for a in x0]
+            up[which][c] += h
+            dn[which][c] -= h
+            d = (np.asarray(f(*up)) - np.asarray(f(*dn))) / (2 * h)
+            var = var + d * d * v[c]
+    return var
+
+
+@pytest.fixture(scope="session")
+def state_variance() -> Callable[..., Any]:
+    """:func:`_state_variance`, for tests that propagate the posterior themselves."""
+    return _state_variance
+
+
 @pytest.fixture(scope="session")
 def predicted_torque_std() -> Callable[..., dict[str, float]]:
     """``predicted(bag, cfg, result, plate_force_std=1.0, plate_moment_std=0.05)``: per
@@ -99,13 +125,7 @@ def predicted_torque_std() -> Callable[..., dict[str, float]]:
             w = {n: tuple(np.array(x, float) for x in buf.at(e.t)) for n, buf in plates.items()
                  if buf.at(e.t) is not None}
             x0 = [e.q, e.qd, e.qdd]
-            for which, v in enumerate((e.var_q, e.var_qd, e.var_qdd)):
-                for c in range(len(COORDINATES)):
-                    up, dn = [a.copy() for a in x0], [a.copy() for a in x0]
-                    up[which][c] += h
-                    dn[which][c] -= h
-                    d = (dyn.step(*up, w).tau - dyn.step(*dn, w).tau) / (2 * h)
-                    var[k] += d * d * v[c]
+            var[k] += _state_variance(e, lambda q, qd, qdd, w=w: dyn.step(q, qd, qdd, w).tau, h)
             for name in w:
                 for i, std in enumerate([plate_force_std] * 3 + [plate_moment_std] * 3):
                     up = {n: (f.copy(), m.copy()) for n, (f, m) in w.items()}

@@ -17,6 +17,7 @@ from __future__ import annotations
 import os
 from functools import cache
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -241,27 +242,21 @@ def foot_force(samples: list, foot: str) -> np.ndarray:
     )
 
 
-def predicted_wrench_std(ests: list[Estimate]) -> np.ndarray:
+def predicted_wrench_std(ests: list[Estimate], state_variance: Any) -> np.ndarray:
     """Per frame, the std (Fx, Fz, single-support COP -My/Fz) that the smoother's posterior
     variances of q, qd, qdd predict for the total ground wrench of the kinematics, linearised
     by central differences of ``frame_wrench`` (independent of its analytic variance), the
-    coordinates taken as independent (as ``predicted_torque_std`` in tests/conftest.py).
+    coordinates taken as independent (``state_variance`` of tests/conftest.py).
     """
     from exo_dynamics.ground_reaction import frame_wrench
 
-    b, h = _biped(), 1e-6
-    var = np.zeros((len(ests), 3))
-    for k, e in enumerate(ests):
-        x0 = [e.q, e.qd, e.qdd]
-        for which, v in enumerate((e.var_q, e.var_qd, e.var_qdd)):
-            for c in range(len(COORDINATES)):
-                up, dn = [a.copy() for a in x0], [a.copy() for a in x0]
-                up[which][c] += h
-                dn[which][c] -= h
-                wu, wd = frame_wrench(b, *up)[1], frame_wrench(b, *dn)[1]
-                d = np.array([wu[0] - wd[0], wu[1] - wd[1], -wu[2] / wu[1] + wd[2] / wd[1]])
-                var[k] += (d / (2 * h)) ** 2 * v[c]
-    return np.sqrt(var)
+    b = _biped()
+
+    def wrench(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+        w = frame_wrench(b, q, qd, qdd)[1]
+        return np.array([w[0], w[1], -w[2] / w[1]])
+
+    return np.sqrt(np.array([state_variance(e, wrench) for e in ests]).reshape(len(ests), 3))
 
 
 def sampling_allowance(err: np.ndarray) -> float:
@@ -279,7 +274,7 @@ def sampling_allowance(err: np.ndarray) -> float:
 
 @pytest.mark.slow
 @pytest.mark.parametrize("speed", SPEEDS)
-def test_ground_reaction_accuracy(speed: float) -> None:
+def test_ground_reaction_accuracy(speed: float, state_variance: Any) -> None:
     """Estimated vs true ground reaction (measured-angle path): total Fx, Fz; per-foot Fz
     in single and double support; COP in single support (N, m), printed and bounded.
     """
@@ -306,7 +301,7 @@ def test_ground_reaction_accuracy(speed: float) -> None:
     # / 1 mm through RTS), times the 2-sigma sampling allowance of an RMS over this trial
     # (x1.10-1.12; needed at 7 km/h, where the error is 7-11 % above the predicted std: the
     # constant-acceleration model's lag, which the posterior does not carry).
-    std = predicted_wrench_std(r["ests"])
+    std = predicted_wrench_std(r["ests"], state_variance)
     pred = np.sqrt(np.mean(std[keep, :2] ** 2, axis=0))
     allow = [sampling_allowance(err_total[:, i]) for i in range(2)]
     # fz_ss pools both feet: the unloaded foot's half of the rows carries zero force and error
@@ -405,7 +400,7 @@ def test_exo_process_estimated_bag(tmp_path: object) -> None:
 
 
 @pytest.mark.slow
-def test_imu_bag_source_agnostic() -> None:
+def test_imu_bag_source_agnostic(state_variance: Any) -> None:
     """The colleague's IMU path (bags/imu_walk_5kmh, chain EKF) feeds the same estimator:
     ground reaction and single-support torques against the bag's truth.
     """
@@ -439,7 +434,8 @@ def test_imu_bag_source_agnostic() -> None:
     row = (rmse_per_kg(err, m_all), rmse_per_kg(err, m_ss))
     print(f"\nIMU 5 km/h: hip/knee RMSE all {row[0]:.3f}, single {row[1]:.3f} N m/kg; "
           f"total Fz RMSE {fz_err:.1f} N")
-    std = predicted_wrench_std([res.estimates[k] for k in np.flatnonzero(have)])
+    std = predicted_wrench_std([res.estimates[k] for k in np.flatnonzero(have)],
+                               state_variance)
     fz_err_series = res.wearable.wrench[have, 1] - total
     pred = float(np.sqrt(np.mean(std[:, 1] ** 2))) * sampling_allowance(fz_err_series)
     print(f"  total Fz predicted by the chain EKF's posterior: {pred:.1f} N (with allowance)")
