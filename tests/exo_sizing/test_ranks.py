@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from exo_sizing.ranks import SortedColumns, sorted_percentiles
+from exo_sizing.ranks import SortedColumns, _kth, sorted_percentiles
 
 Q = [0, 5, 50, 95, 99, 100]
 
@@ -40,3 +40,30 @@ def test_columns_add_and_remove_in_chunks():
     assert np.isnan(cols.percentiles([95])[:, 2]).all()
     with pytest.raises(ValueError, match="not added"):
         cols.remove(values[:1] + 100.0, keep[:1])
+
+
+def test_rank_among_two_sorted_arrays():
+    rng = np.random.default_rng(2)
+    for _ in range(300):
+        a = np.sort(np.round(rng.normal(size=int(rng.integers(0, 50))), 1))
+        b = np.sort(np.round(rng.normal(size=int(rng.integers(0, 50))), 1))
+        both = np.sort(np.concatenate([a, b]))
+        assert [_kth(a, b, k) for k in range(both.size)] == both.tolist()
+
+
+def test_growing_columns_merge_and_stay_numpys():
+    """A record long enough for the small arrays to be merged into the large ones several
+    times: after every chunk the percentiles are np.percentile's of everything added.
+    """
+    rng = np.random.default_rng(9)
+    cols = SortedColumns(2)
+    seen = np.empty((0, 2))
+    for _ in range(60):
+        chunk = np.round(rng.normal(size=(700, 2)) * 20, 2)
+        cols.add(chunk, np.ones(chunk.shape, bool))
+        seen = np.vstack([seen, chunk])
+        want = np.percentile(seen, [95, 99], axis=0)
+        assert np.array_equal(cols.percentiles([95, 99]), want)
+    assert any(b.size for b in cols.big)  # both in use at the last check
+    assert any(s.size for s in cols.small)
+    assert all(np.array_equal(c, np.sort(seen[:, i])) for i, c in enumerate(cols.cols))
