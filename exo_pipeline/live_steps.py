@@ -241,10 +241,10 @@ class SizingStep:
         events = None
         if self.loaded:
             lim = np.inf if end is None else end
-            events = {
-                leg: np.array([s for s in hs if s <= lim and s >= t[0]])
-                for leg, hs in self.strikes.items()
-            }
+            events = {}
+            for leg, hs in self.strikes.items():
+                h = np.asarray(hs, float)
+                events[leg] = h[(h <= lim) & (h >= t[0])]
         self.published += 1
         picks = select_chunks([c.demand for c in self.chunks], self.settings)
         n = len(JOINTS)

@@ -147,8 +147,8 @@ def heel_strikes_from_force(t: ArrayLike, fz: ArrayLike, threshold: float = 20.0
 
 def cycles_from_events(events: ArrayLike) -> list[tuple[float, float]]:
     """Complete cycles ``[e_k, e_k+1)`` between consecutive events (sorted, deduplicated)."""
-    e = np.unique(np.asarray(events, dtype=float))
-    return [(float(a), float(b)) for a, b in itertools.pairwise(e)]
+    e = np.unique(np.asarray(events, dtype=float)).tolist()
+    return list(itertools.pairwise(e))
 
 
 def cycles_from_window(t: ArrayLike, window: float) -> list[tuple[float, float]]:
