@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from exo_sizing.catalogue import SizingError, SizingSettings
-from exo_sizing.selection import Arr, Candidate, Selection, candidate, choose
+from exo_sizing.selection import Arr, Selection, candidate, choose
 from exo_sizing.statistics import JointStats, empty_stats, interval_work
 
 
@@ -118,12 +118,11 @@ def select_chunks(chunks: Sequence[DemandChunk], settings: SizingSettings) -> li
     worst = margins.min(axis=0)
     out = []
     for j in range(biggest.size):
-        pick = _pick(pairs, worst[:, j], settings)
-        def cand(p: int, j: int = j) -> Candidate:
-            m, ratio, eta = pairs[p]
-            return candidate(m, ratio, eta, float(rms[p, j]), float(peak[p, j]),
-                             float(speed[p, j]), float(env[p, j]))
-        out.append(choose([cand(pick)], float(biggest[j]), settings, total=len(pairs)))
+        p = _pick(pairs, worst[:, j], settings)
+        m, ratio, eta = pairs[p]
+        picked = candidate(m, ratio, eta, float(rms[p, j]), float(peak[p, j]),
+                           float(speed[p, j]), float(env[p, j]))
+        out.append(choose([picked], float(biggest[j]), settings, total=len(pairs)))
     return out
 
 
